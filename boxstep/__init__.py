@@ -1,0 +1,1 @@
+"""The `boxstep` command line: one entry point over the package's layers."""

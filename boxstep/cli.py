@@ -1,0 +1,73 @@
+"""`boxstep`: the one command-line entry point.
+
+Each sub-command lives next to the code it drives (`boxstep_brax.cli`, `planners.cli`, ...): a module with
+`add_parser(subparsers)` and `run(args) -> int`. Modules are imported only when their command runs, so
+`boxstep --help` is quick and a broken optional layer cannot break the others.
+
+User errors (`BoxstepError`) print one line and exit 2; `--debug` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+
+# (command, module, one-line help)
+COMMANDS = [
+    ("info", "boxstep_brax.cli", "print the task spec and the model summary"),
+    ("plan", "planners.cli", "plan the box motion with CMGMP, or check a plan file"),
+    ("train", "train.cli", "train a guided or unguided APG policy"),
+    ("eval", "eval.cli", "evaluate a trained policy from its checkpoint"),
+    ("reproduce", "eval.reproduce", "plan, train, evaluate: Table 3 and Figures 2-4"),
+]
+
+
+def _available():
+  for name, module, help_ in COMMANDS:
+    try:
+      spec = importlib.util.find_spec(module)
+    except ModuleNotFoundError:
+      spec = None
+    if spec is not None:
+      yield name, module, help_
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+  """The parser; the arguments of `command` (if given) are added by its module."""
+  parser = argparse.ArgumentParser(prog="boxstep", description=__doc__.splitlines()[0])
+  parser.add_argument("--debug", action="store_true", help="show tracebacks of errors")
+  sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+  for name, module, help_ in _available():
+    p = sub.add_parser(name, help=help_, description=help_)
+    p.set_defaults(_module=module)
+    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                   help="show tracebacks of errors")
+    if name == command:
+      importlib.import_module(module).add_arguments(p)
+  return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+  os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+  argv = sys.argv[1:] if argv is None else argv
+  names = [name for name, _, _ in COMMANDS]
+  command = next((a for a in argv if a in names), None)
+  args = build_parser(command).parse_args(argv)
+  module = importlib.import_module(args._module)
+  from boxstep_brax.errors import BoxstepError
+  try:
+    return int(module.run(args) or 0)
+  except BoxstepError as e:
+    if args.debug:
+      raise
+    print(f"boxstep {args.command}: error: {e}", file=sys.stderr)
+    return 2
+  except KeyboardInterrupt:
+    print(f"boxstep {args.command}: interrupted", file=sys.stderr)
+    return 130
+
+
+if __name__ == "__main__":
+  sys.exit(main())

@@ -1,0 +1,22 @@
+"""boxstep_brax: the box-over-a-step task on MuJoCo MJX + Brax (task spec, model, env, plans)."""
+
+import contextlib as _contextlib
+import io as _io
+
+# mujoco.mjx prints "Failed to import warp" on stdout when the optional Warp backend is absent; that
+# would pollute machine-readable output (`boxstep info --json`), so its import is kept quiet.
+with _contextlib.redirect_stdout(_io.StringIO()):
+  from mujoco import mjx as _mjx  # noqa: F401
+
+from brax import envs as _envs
+
+from boxstep_brax.env import ACTION_SIZE, STATE_SIZE, BoxStepEnv
+from boxstep_brax.errors import BoxstepError, PlanFileError, TaskSpecError
+from boxstep_brax.plan import Plan, load_plan, save_plan
+from boxstep_brax.task import DEFAULT_TASK, TaskSpec
+
+ENV_NAME = "box_step"
+_envs.register_environment(ENV_NAME, BoxStepEnv)
+
+__all__ = ["ACTION_SIZE", "STATE_SIZE", "BoxStepEnv", "BoxstepError", "PlanFileError", "TaskSpecError",
+           "Plan", "load_plan", "save_plan", "DEFAULT_TASK", "TaskSpec", "ENV_NAME"]

@@ -1,0 +1,27 @@
+"""The differentiable physics step: K Newton iterations unrolled through the warm start.
+
+Reverse-mode gradients through MJX need `opt.iterations = 1` (the solver is a while_loop otherwise), and a
+single Newton iteration is wrong physics for sliding contact here: an 8 N push moves the box a few mm
+instead of ~0.28 m. Chaining K single-iteration solves, each warm-started from the last acceleration,
+converges to the right contact forces while staying a straight-line (differentiable) program. K is chosen
+by measurement: see `bench/physics_bench.py` and the physics-fidelity tests.
+"""
+
+from __future__ import annotations
+
+from mujoco import mjx
+
+DEFAULT_SOLVER_ITERATIONS = 4
+
+
+def unrolled_step(sys: mjx.Model, data: mjx.Data, solver_iterations: int = DEFAULT_SOLVER_ITERATIONS):
+  """One simulator step of `data` (ctrl already set) with `solver_iterations` Newton iterations.
+
+  `sys` must have been built with `opt.iterations = 1`; `mjx.forward` runs the first iteration.
+  """
+  if solver_iterations < 1:
+    raise ValueError(f"solver_iterations must be >= 1, got {solver_iterations}")
+  data = mjx.forward(sys, data)
+  for _ in range(solver_iterations - 1):
+    data = mjx.solve(sys, data.replace(qacc_warmstart=data.qacc))
+  return mjx.euler(sys, data)
