@@ -3,15 +3,18 @@
 Reverse-mode gradients through MJX need `opt.iterations = 1` (the solver is a while_loop otherwise), and a
 single Newton iteration is wrong physics for sliding contact here: an 8 N push moves the box a few mm
 instead of ~0.28 m. Chaining K single-iteration solves, each warm-started from the last acceleration,
-converges to the right contact forces while staying a straight-line (differentiable) program. K is chosen
-by measurement: see `bench/physics_bench.py` and the physics-fidelity tests.
+converges to the right contact forces while staying a straight-line (differentiable) program.
+
+K is chosen by measurement (`bench/physics_bench.py`, CPU): a push that slides the box with the finger
+dragging along its face is off the converged trajectory by ~1e-2 m/rad after 1 s at K=4 and by <1e-4 at
+K=6, where K=8 adds nothing; so K=6.
 """
 
 from __future__ import annotations
 
 from mujoco import mjx
 
-DEFAULT_SOLVER_ITERATIONS = 4
+DEFAULT_SOLVER_ITERATIONS = 6
 
 
 def unrolled_step(sys: mjx.Model, data: mjx.Data, solver_iterations: int = DEFAULT_SOLVER_ITERATIONS):
