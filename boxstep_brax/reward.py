@@ -1,0 +1,107 @@
+"""`PlanRewardWrapper`: the plan-conditioned reward r = −L(x, x_d) of eq. (1) on top of `BoxStepEnv`.
+
+The target x_d (paper, "Defining a Target State"): at a reset, the plan state nearest to the initial state
+(`loss.nearest_plan_index`: the plan-tracking part of eq. (1) as the distance); then one plan index per
+control step, clamped at the plan's last state. The plan is sampled at the control rate (see `plan.Plan`),
+so index k is k control steps into the plan. Unguided, the target is the goal and the plan is not needed.
+
+State bookkeeping: `state.info['plan_index']` (int32) is the index of the target of the current state;
+`state.metrics` holds each unweighted term of eq. (1) as `loss/og`, `loss/oo`, `loss/mm`, `loss/ov`,
+`loss/mv`, `loss/mo` and the weighted sum as `loss/total`, so a trainer can log every term. A reset's
+reward is 0 (Brax's convention); its metrics are those of the initial state against its target.
+
+Under `brax.envs.wrappers.training`: VmapWrapper and EpisodeWrapper compose (EpisodeWrapper's action_repeat
+steps this wrapper, and so the plan index, once per repeat). AutoResetWrapper restores only the pipeline
+state and the observation, not `info['plan_index']`: an auto-reset episode keeps the old index. Guided
+training starts every episode through `reset_to` instead (Algorithm 2), which sets the index.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jp
+from brax.envs.base import Env, State, Wrapper
+
+from boxstep_brax.errors import BoxstepError
+from boxstep_brax.loss import GUIDED, UNGUIDED, LossWeights, loss_terms, nearest_plan_index, weighted_sum
+from boxstep_brax.plan import Plan, check_plan_task
+
+PLAN_INDEX = "plan_index"
+
+
+def state_vector(pipeline_state) -> jax.Array:
+  """The 12-dim state (qpos, qvel) of a pipeline state; read from physics, not from `obs`, so that an
+  observation wrapper underneath cannot change what the loss sees."""
+  return jp.concatenate([pipeline_state.qpos, pipeline_state.qvel])
+
+
+class PlanRewardWrapper(Wrapper):
+  """Reward −L(x, x_d) with the target x_d following `plan` (guided) or fixed at the goal (unguided)."""
+
+  def __init__(self, env: Env, plan: Plan | None = None, weights: LossWeights | None = None,
+               guided: bool = True):
+    super().__init__(env)
+    task = getattr(env.unwrapped, "task", None)
+    if task is None:
+      raise BoxstepError("PlanRewardWrapper needs a BoxStepEnv (an env with a .task) underneath")
+    weights = (GUIDED if guided else UNGUIDED) if weights is None else weights
+    if guided:
+      if plan is None:
+        raise BoxstepError("PlanRewardWrapper: guided mode needs a plan")
+      if not weights.uses_plan:
+        raise BoxstepError("PlanRewardWrapper: guided mode needs w_oo > 0 or w_mm > 0 (the plan terms); "
+                           "these weights would ignore the plan")
+      check_plan_task(plan, task)
+      configs = jp.concatenate([jp.asarray(plan.box), jp.asarray(plan.finger)], axis=1)
+    else:
+      if weights.w_mm > 0:
+        raise BoxstepError("PlanRewardWrapper: unguided mode has no finger target; set w_mm = 0")
+      # The goal as the only target; the finger part of it is never weighted (w_mm = 0).
+      configs = jp.concatenate([jp.asarray(task.goal_pose), jp.zeros(3)])[None]
+    self.task = task
+    self.weights = weights
+    self.guided = guided
+    self.plan_configs = configs  # (N, 6) target configurations (box pose, finger pose); N = 1 unguided
+    self._goal = jp.asarray(task.goal_pose)
+
+  @property
+  def plan_length(self) -> int:
+    return int(self.plan_configs.shape[0])
+
+  def target(self, plan_index) -> jax.Array:
+    """x_d: the (6,) target configuration for a plan index."""
+    return self.plan_configs[plan_index]
+
+  def first_index(self, x) -> jax.Array:
+    if not self.guided:
+      return jp.zeros((), jp.int32)
+    return nearest_plan_index(x, self.plan_configs, self.weights)
+
+  def reset(self, rng: jax.Array) -> State:
+    return self._start(self.env.reset(rng))
+
+  def reset_to(self, state_vector: jax.Array) -> State:
+    """An env state at a 12-dim state, its target set to the nearest plan state."""
+    return self._start(self.env.reset_to(state_vector))
+
+  def step(self, state: State, action: jax.Array) -> State:
+    next_state = self.env.step(state, action)
+    index = jp.minimum(state.info[PLAN_INDEX] + 1, self.plan_length - 1)
+    terms = self._terms(next_state, index)
+    metrics = dict(next_state.metrics, **self._metrics(terms))
+    info = dict(next_state.info, **{PLAN_INDEX: index})
+    return next_state.replace(reward=-weighted_sum(terms, self.weights), metrics=metrics, info=info)
+
+  def _start(self, state: State) -> State:
+    index = self.first_index(state_vector(state.pipeline_state))
+    terms = self._terms(state, index)
+    metrics = dict(state.metrics, **self._metrics(terms))
+    info = dict(state.info, **{PLAN_INDEX: index})
+    return state.replace(reward=jp.zeros_like(state.reward), metrics=metrics, info=info)
+
+  def _terms(self, state: State, index):
+    x = state_vector(state.pipeline_state)
+    return loss_terms(x, self.target(index), self._goal, self.weights, self.task)
+
+  def _metrics(self, terms) -> dict[str, jax.Array]:
+    return dict(terms.as_metrics(), **{"loss/total": weighted_sum(terms, self.weights)})
