@@ -2,6 +2,10 @@
 
 import contextlib as _contextlib
 import io as _io
+import os as _os
+
+# Headless machines (CI, servers) render through EGL; MuJoCo reads this when it is first imported.
+_os.environ.setdefault("MUJOCO_GL", "egl")
 
 # mujoco.mjx prints "Failed to import warp" on stdout when the optional Warp backend is absent; that
 # would pollute machine-readable output (`boxstep info --json`), so its import is kept quiet.

@@ -11,6 +11,7 @@ from boxstep_brax.task import DEFAULT_TASK
 def add_arguments(p: argparse.ArgumentParser) -> None:
   p.add_argument("--json", action="store_true", help="print the task spec as JSON only")
   p.add_argument("--write-xml", metavar="PATH", help="also write the model as a plain MJCF file")
+  p.add_argument("--picture", metavar="PNG", help="also save a picture of the task at its start and goal")
 
 
 def model_summary(task=DEFAULT_TASK) -> str:
@@ -55,4 +56,12 @@ def run(args) -> int:
     except OSError as e:
       raise BoxstepError(f"cannot write {args.write_xml}: {e.strerror}") from None
     print(f"wrote {path} (open it with: python -m mujoco.viewer --mjcf {path})")
+  if args.picture:
+    from boxstep_brax.errors import BoxstepError
+    from boxstep_brax.render import save_model_picture
+    try:
+      how = save_model_picture(task, args.picture)
+    except OSError as e:
+      raise BoxstepError(f"cannot write {args.picture}: {e.strerror}") from None
+    print(f"wrote {args.picture} (rendered with {how})")
   return 0

@@ -51,6 +51,7 @@ def mjcf_xml(task: TaskSpec = DEFAULT_TASK, iterations: int = 1, ls_iterations: 
     <geom contype="0" conaffinity="0" solref="0.02 1"/>
   </default>
   <asset>
+    <texture type="skybox" builtin="gradient" rgb1=".95 .96 1" rgb2=".7 .75 .85" width="64" height="64"/>
     <texture name="grid" type="2d" builtin="checker" rgb1=".85 .85 .85" rgb2=".75 .75 .75"
              width="256" height="256"/>
     <material name="grid" texture="grid" texrepeat="8 8" reflectance="0"/>
@@ -60,7 +61,7 @@ def mjcf_xml(task: TaskSpec = DEFAULT_TASK, iterations: int = 1, ls_iterations: 
   </asset>
   <worldbody>
     <light pos="{cx} -4 6" dir="0 0.5 -1" directional="true"/>
-    <camera name="side" pos="{cx} {-1.1 * span} 1.0" xyaxes="1 0 0 0 0 1" fovy="40"/>
+    <camera name="side" pos="{cx} {-0.85 * span} 1.3" xyaxes="1 0 0 0 0.25 1" fovy="40"/>
     <geom name="floor" type="plane" size="{span} 2 0.1" material="grid"/>
     <geom name="step" type="box" pos="{sx + sl / 2} 0 {sh / 2}" size="{sl / 2} 1 {sh / 2}" material="step"/>
     <body name="box">

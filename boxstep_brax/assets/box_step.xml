@@ -10,6 +10,7 @@
     <geom contype="0" conaffinity="0" solref="0.02 1"/>
   </default>
   <asset>
+    <texture type="skybox" builtin="gradient" rgb1=".95 .96 1" rgb2=".7 .75 .85" width="64" height="64"/>
     <texture name="grid" type="2d" builtin="checker" rgb1=".85 .85 .85" rgb2=".75 .75 .75"
              width="256" height="256"/>
     <material name="grid" texture="grid" texrepeat="8 8" reflectance="0"/>
@@ -19,7 +20,7 @@
   </asset>
   <worldbody>
     <light pos="1.75 -4 6" dir="0 0.5 -1" directional="true"/>
-    <camera name="side" pos="1.75 -6.050000000000001 1.0" xyaxes="1 0 0 0 0 1" fovy="40"/>
+    <camera name="side" pos="1.75 -4.675 1.3" xyaxes="1 0 0 0 0.25 1" fovy="40"/>
     <geom name="floor" type="plane" size="5.5 2 0.1" material="grid"/>
     <geom name="step" type="box" pos="2.5 0 0.1" size="1.5 1 0.1" material="step"/>
     <body name="box">
