@@ -30,7 +30,13 @@ from boxstep_brax.task import TaskSpec
 from planners.geometry import Contacts, FingerContact, point_velocity_rows, rotation, tangent_of
 from planners.modes import SEP, SLIDE_NEG, SLIDE_POS, STICK, Mode
 
-warnings.filterwarnings("ignore", module="qpsolvers")
+
+
+def _clarabel(problem):
+  # An infeasible QP is an answer here ("this mode cannot be held"), not something to warn about.
+  with warnings.catch_warnings():
+    warnings.simplefilter("ignore", UserWarning)
+    return qpsolvers.solve_problem(problem, solver="clarabel")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,7 +62,7 @@ def twist_weight(task: TaskSpec) -> np.ndarray:
 def _solve(P, q, G, h, A, b, lb=None):
   problem = qpsolvers.Problem(scipy.sparse.csc_matrix(P), q, scipy.sparse.csc_matrix(G) if G is not None else None,
                               h, scipy.sparse.csc_matrix(A) if A is not None else None, b, lb, None)
-  solution = qpsolvers.solve_problem(problem, solver="clarabel")
+  solution = _clarabel(problem)
   if not solution.found or solution.x is None or not np.all(np.isfinite(solution.x)):
     return None
   x = solution.x
@@ -71,8 +77,13 @@ def _solve(P, q, G, h, A, b, lb=None):
 
 
 def solve_mechanics(pose: np.ndarray, contacts: Contacts, mode: Mode, finger: FingerContact | None,
-                    v_star: np.ndarray, task: TaskSpec, cfg: MechanicsConfig = MechanicsConfig()):
-  """The QP above; returns a MechanicsResult, or None when the mode cannot be held with this finger."""
+                    v_star: np.ndarray, task: TaskSpec, cfg: MechanicsConfig = MechanicsConfig(),
+                    finger_force: np.ndarray | None = None):
+  """The QP above; returns a MechanicsResult, or None when the mode cannot be held with this finger.
+
+  With `finger_force` (world) the finger's force is prescribed instead of chosen: the QP then answers
+  whether the box can move in this mode under that push (with inertia_gain > 0, a net force moves it).
+  """
   pose = np.asarray(pose, dtype=float)
   W = twist_weight(task)
   mu, mu_f = task.floor_friction, task.finger_friction
@@ -139,6 +150,9 @@ def solve_mechanics(pose: np.ndarray, contacts: Contacts, mode: Mode, finger: Fi
     for axis in range(2):
       for sign in (1.0, -1.0):
         G_rows.append(row([(j, sign * n_w[axis]), (j + 1, sign * t_w[axis])])); h_rows.append(f_max)
+    if finger_force is not None:
+      for axis in range(2):
+        A_rows.append(row([(j, n_w[axis]), (j + 1, t_w[axis])])); b_rows.append(float(finger_force[axis]))
 
   gravity = np.array([0.0, -task.box_mass * task.gravity, 0.0])
   A = np.vstack([balance] + A_rows)
@@ -205,8 +219,19 @@ def project_twists(pose: np.ndarray, contacts: Contacts, modes: list[Mode], v_st
   A, G = stack(A_rows), stack(G_rows)
   problem = qpsolvers.Problem(scipy.sparse.csc_matrix(P), q, G, np.zeros(len(G_rows)) if G is not None else None,
                               A, np.zeros(len(A_rows)) if A is not None else None)
-  solution = qpsolvers.solve_problem(problem, solver="clarabel")
+  solution = _clarabel(problem)
   if not solution.found or solution.x is None:
     # The feasible set always contains v = 0: a failure here is numerical; no mode makes progress.
     return np.zeros((M, 3))
   return solution.x.reshape(M, 3)
+
+
+def responses(pose: np.ndarray, contacts: Contacts, modes: list[Mode], finger: FingerContact,
+              finger_force: np.ndarray, task: TaskSpec, cfg: MechanicsConfig) -> dict[Mode, np.ndarray]:
+  """The modes in which the box can respond to a prescribed finger push, and the twist in each."""
+  out = {}
+  for mode in modes:
+    res = solve_mechanics(pose, contacts, mode, finger, np.zeros(3), task, cfg, finger_force=finger_force)
+    if res is not None:
+      out[mode] = res.twist
+  return out

@@ -1,0 +1,151 @@
+"""`boxstep plan`: plan the box motion with CMGMP (plan file + PNG), or check an existing plan file.
+
+Exit status: 0 success; 1 no plan found within the sample budget, or a checked plan has problems;
+2 bad input (one line on stderr, nothing written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from boxstep_brax.errors import BoxstepError
+
+DEFAULT_OUT = "plans/box_step.npz"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+  from planners.params import PlannerParams
+
+  p.add_argument("--seed", type=int, default=0, help="random seed of the search (default 0)")
+  p.add_argument("--out", default=DEFAULT_OUT, help=f"plan file to write (default {DEFAULT_OUT}); "
+                 "the picture goes next to it with the suffix .png")
+  p.add_argument("--max-samples", type=int, default=PlannerParams.max_samples,
+                 help=f"RRT sample budget (default {PlannerParams.max_samples})")
+  p.add_argument("--task", metavar="JSON", help="task spec as a JSON file (default: the built-in task)")
+  p.add_argument("--force", action="store_true", help="overwrite existing output files")
+  p.add_argument("--check", metavar="FILE", help="only check an existing plan file and report problems")
+  p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _load_task(path: str | None):
+  from boxstep_brax.task import DEFAULT_TASK, TaskSpec
+
+  if path is None:
+    return DEFAULT_TASK
+  try:
+    data = json.loads(Path(path).read_text())
+  except OSError as e:
+    raise BoxstepError(f"--task {path}: cannot read ({e.strerror})") from None
+  except json.JSONDecodeError as e:
+    raise BoxstepError(f"--task {path}: not valid JSON ({e})") from None
+  if not isinstance(data, dict):
+    raise BoxstepError(f"--task {path}: must hold a JSON object")
+  try:
+    return TaskSpec.from_dict(data)
+  except TypeError as e:
+    raise BoxstepError(f"--task {path}: {e}") from None
+
+
+def _writable_target(path: Path, force: bool) -> None:
+  """Refuses an output path that exists (without --force) or cannot be written, before any work."""
+  if path.is_dir():
+    raise BoxstepError(f"--out {path}: is a directory")
+  if path.exists() and not force:
+    raise BoxstepError(f"--out {path}: already exists (use --force to overwrite)")
+  ancestor = path.parent
+  while not ancestor.exists():
+    ancestor = ancestor.parent
+  if not ancestor.is_dir():
+    raise BoxstepError(f"--out {path}: {ancestor} is not a directory")
+  # Permission bits say little (root ignores them, /proc rejects files anyway): try a file that vanishes
+  # on close.
+  try:
+    with tempfile.TemporaryFile(dir=ancestor, prefix=".boxstep-probe-"):
+      pass
+  except OSError as e:
+    raise BoxstepError(f"--out {path}: cannot write in {ancestor} ({e.strerror})") from None
+  if path.exists() and not os.access(path, os.W_OK):
+    raise BoxstepError(f"--out {path}: file is not writable")
+
+
+def _check_file(path: str) -> int:
+  from boxstep_brax.plan import load_plan
+  from planners.check import check_plan
+
+  plan = load_plan(path)
+  problems = check_plan(plan)
+  if not problems:
+    print(f"{path}: ok ({len(plan)} states, {plan.t[-1]:.2f} s, {int(plan.relocation.sum())} relocations)")
+    return 0
+  print(f"{path}: {len(problems)} problem(s)")
+  for line in problems[:20]:
+    print(f"  {line}")
+  if len(problems) > 20:
+    print(f"  ... and {len(problems) - 20} more")
+  return 1
+
+
+def run(args) -> int:
+  if args.check:
+    return _check_file(args.check)
+
+  from planners.params import PlannerParams
+  from planners.rrt import check_task_plannable
+
+  if args.max_samples < 1:
+    raise BoxstepError(f"--max-samples must be at least 1, got {args.max_samples}")
+  out = Path(args.out)
+  if out.suffix != ".npz":
+    raise BoxstepError(f"--out {out}: a plan file must end in .npz")
+  picture = out.with_suffix(".png")
+  _writable_target(out, args.force)
+  _writable_target(picture, args.force)
+  task = _load_task(args.task)
+  check_task_plannable(task)
+  params = PlannerParams(max_samples=args.max_samples)
+
+  from tqdm import tqdm
+
+  from boxstep_brax.plan import save_plan
+  from planners.check import check_plan
+  from planners.cmgmp import plan_motion
+  from planners.draw import draw_plan
+
+  bar = tqdm(total=params.max_samples, desc="CMGMP", unit="sample", file=sys.stderr,
+             disable=args.no_progress, leave=False)
+
+  def progress(done: int, best: float) -> None:
+    bar.update(done - bar.n)
+    bar.set_postfix_str(f"best {best:.3f} m from goal", refresh=False)
+
+  try:
+    outcome = plan_motion(task, params, args.seed, progress)
+  finally:
+    bar.close()
+  search = outcome.search
+  if not outcome.found:
+    pose = search.nodes[search.best_node].pose
+    print(f"boxstep plan: no plan found within {params.max_samples} samples (seed {args.seed}); the best "
+          f"node got to {search.best_distance(task):.3f} m from the goal (box at x={pose[0]:.3f}, "
+          f"z={pose[1]:.3f}, θ={pose[2]:.3f})", file=sys.stderr)
+    return 1
+  plan = outcome.plan
+  problems = check_plan(plan)
+  if problems:
+    print(f"boxstep plan: the plan fails its check ({len(problems)} problems; first: {problems[0]}); "
+          "nothing written", file=sys.stderr)
+    return 1
+  out.parent.mkdir(parents=True, exist_ok=True)
+  save_plan(plan, out)
+  draw_plan(plan, picture)
+  print(f"plan found in {outcome.seconds:.2f} s ({search.samples} samples, {len(search.nodes)} nodes, seed "
+        f"{args.seed}): {len(plan)} states, {plan.t[-1]:.2f} s at {task.control_dt:g} s steps, "
+        f"{int(plan.relocation.sum())} relocations; check passed")
+  print(f"plan:    {out}")
+  print(f"picture: {picture}")
+  return 0
