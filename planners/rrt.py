@@ -144,15 +144,18 @@ class Planner:
     return "ok"
 
   def _project(self, pose, active_names):
-    """Pulls drifting touching contacts back to zero gap (they only drift inward at first order)."""
-    for _ in range(2):
+    """Back onto the mode's contact manifold: the touching contacts' gaps to zero (smallest W-weighted
+    correction, Gauss-Newton). A constant-twist step keeps them only to first order: a corner sliding
+    on the floor while the box turns would otherwise lift off (or sink in) by the second-order term."""
+    if not active_names:
+      return pose
+    winv = 1.0 / self.W
+    for _ in range(3):
       c, _ = geo.contacts_by_name(self.env, pose, self.a, active_names)
-      deep = c.gaps < 0
-      if not np.any(deep):
+      if np.max(np.abs(c.gaps)) < 1e-10:
         break
-      rows = c.normal_rows(pose)[deep]
-      winv = 1.0 / self.W
-      dq = winv * (rows.T @ np.linalg.lstsq((rows * winv) @ rows.T, -c.gaps[deep], rcond=None)[0])
+      rows = c.normal_rows(pose)
+      dq = winv * (rows.T @ np.linalg.lstsq((rows * winv) @ rows.T, -c.gaps, rcond=None)[0])
       pose = pose + dq
     return pose
 
@@ -245,8 +248,8 @@ class Planner:
         break
       if active:
         c, _ = geo.contacts_by_name(self.env, pose, self.a, active)
-        if np.any(c.gaps > p.contact_tol):
-          break  # a touching contact separated: the contact set changed, end the edge here
+        if np.any(np.abs(c.gaps) > p.contact_tol):
+          break  # the projection could not keep the mode's contacts: end the edge here
     if len(poses) > 1:
       # The end pose must be holdable too (the next QP above checked every other pose).
       contacts, _ = geo.contacts_by_name(self.env, poses[-1], self.a, names)
