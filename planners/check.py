@@ -5,8 +5,9 @@ sphere does not penetrate them; the finger touches the box (|gap| ≤ tol) at it
 every contact the mode label names as touching is touching (and within its features); and some forces
 hold the box quasi-statically in that mode — environment forces in their friction cones (on the cone,
 opposing the slip, where sliding), the finger force in its cone and within the actuator limit, gravity
-balanced — decided by an LP (HiGHS) with no margin. At a relocation state the finger is not used: the
-environment alone must hold the box, all its contacts sticking. Between consecutive states the box and
+balanced — decided by an LP (HiGHS) with no margin; and the motion to the next state agrees with the mode
+(no slip at sticking contacts, slip in the labelled direction at sliding ones). At a relocation state the environment alone must also
+hold the box (the finger is away), all its contacts sticking. Between consecutive states the box and
 (except on arrival at a relocation) the finger move at most `max_step`. The last box position lies within
 the task's goal threshold.
 """
@@ -15,56 +16,92 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.optimize
+import scipy.sparse
 
 from boxstep_brax.plan import Plan
 from planners import geometry as geo
 from planners.modes import SEP, SLIDE_POS, STICK, parse_mode_label
 
 
-def _holdable(pose, contacts: geo.Contacts, states, finger_point, finger_normal, task) -> bool:
-  """LP feasibility of quasi-static balance (no margins)."""
+def _balance_lp(pose, contacts: geo.Contacts, states, finger_point, finger_normal, task):
+  """The LP of quasi-static balance (no margins) as (A_eq, b_eq, A_ub, b_ub, bounds), or None if there
+  is no force at all to hold the box."""
   touching = [i for i, s in enumerate(states) if s != SEP]
   r_env = contacts.offsets(pose)
-  cols, A_eq_extra, A_ub, b_ub = [], [], [], []
   n_var = 2 * len(touching) + (2 if finger_point is not None else 0)
-  bounds = []
+  if n_var == 0:
+    return None
+  cols, eq_extra, A_ub, b_ub, bounds = [], [], [], [], []
+
+  def cone(j, mu):
+    for sign in (1.0, -1.0):
+      row = np.zeros(n_var); row[j + 1] = sign; row[j] = -mu
+      A_ub.append(row); b_ub.append(0.0)
+
   for k, i in enumerate(touching):
     n = contacts.normals[i]
     t = geo.tangent_of(n)[0]
     cols += [geo.point_velocity_rows(r_env[i], n)[0], geo.point_velocity_rows(r_env[i], t)[0]]
     bounds += [(0, None), (None, None)]
     j = 2 * k
-    row = np.zeros(n_var)
     if states[i] == STICK:
-      for sign in (1.0, -1.0):
-        row = np.zeros(n_var); row[j + 1] = sign; row[j] = -task.floor_friction
-        A_ub.append(row); b_ub.append(0.0)
-    else:
-      row[j + 1] = 1.0
+      cone(j, task.floor_friction)
+    else:  # sliding: friction on the cone, against the slip
+      row = np.zeros(n_var); row[j + 1] = 1.0
       row[j] = task.floor_friction if states[i] == SLIDE_POS else -task.floor_friction
-      A_eq_extra.append(row)
+      eq_extra.append(row)
   if finger_point is not None:
     j = 2 * len(touching)
     t = geo.tangent_of(finger_normal)[0]
     r = finger_point - pose[:2]
     cols += [geo.point_velocity_rows(r, finger_normal)[0], geo.point_velocity_rows(r, t)[0]]
     bounds += [(0, None), (None, None)]
-    for sign in (1.0, -1.0):
-      row = np.zeros(n_var); row[j + 1] = sign; row[j] = -task.finger_friction
-      A_ub.append(row); b_ub.append(0.0)
+    cone(j, task.finger_friction)
     for axis in range(2):
       for sign in (1.0, -1.0):
         row = np.zeros(n_var); row[j] = sign * finger_normal[axis]; row[j + 1] = sign * t[axis]
         A_ub.append(row); b_ub.append(task.force_limit)
-  if n_var == 0:
-    return False
-  balance = np.array(cols).T  # (3, n_var)
-  A_eq = np.vstack([balance] + A_eq_extra)
-  b_eq = np.concatenate([[0.0, task.box_mass * task.gravity, 0.0], np.zeros(len(A_eq_extra))])
-  res = scipy.optimize.linprog(np.zeros(n_var), A_ub=np.array(A_ub) if A_ub else None,
-                               b_ub=np.array(b_ub) if b_ub else None, A_eq=A_eq, b_eq=b_eq, bounds=bounds,
-                               method="highs")
+  A_eq = np.vstack([np.array(cols).T] + eq_extra)
+  b_eq = np.concatenate([[0.0, task.box_mass * task.gravity, 0.0], np.zeros(len(eq_extra))])
+  A_ub = np.array(A_ub).reshape(-1, n_var)
+  return A_eq, b_eq, A_ub, np.array(b_ub), bounds
+
+
+def _feasible(lps) -> bool:
+  """Whether every LP is feasible, decided together: the blocks share no variable."""
+  A_eq = scipy.sparse.block_diag([lp[0] for lp in lps], format="csr")
+  A_ub = scipy.sparse.block_diag([lp[2] for lp in lps], format="csr")
+  res = scipy.optimize.linprog(np.zeros(A_eq.shape[1]), A_ub=A_ub if A_ub.shape[0] else None,
+                               b_ub=np.concatenate([lp[3] for lp in lps]) if A_ub.shape[0] else None,
+                               A_eq=A_eq, b_eq=np.concatenate([lp[1] for lp in lps]),
+                               bounds=[b for lp in lps for b in lp[4]], method="highs")
   return res.status == 0
+
+
+def _infeasible(lps: dict[int, tuple], batch: int = 64) -> list[int]:
+  """Indices of the infeasible LPs: batches first, single LPs only inside a failing batch."""
+  keys = sorted(lps)
+  bad = []
+  for b in range(0, len(keys), batch):
+    chunk = keys[b:b + batch]
+    if not _feasible([lps[k] for k in chunk]):
+      bad += [k for k in chunk if not _feasible([lps[k]])]
+  return bad
+
+
+def _slip_problems(where, pose, next_pose, contacts: geo.Contacts, labels, tol) -> list[str]:
+  """The motion to the next state must agree with the mode: a sticking contact's box point does not
+  slip, a sliding one slips the labelled way (or not at all), within tol/2 per state."""
+  out = []
+  for name, state, point, normal in zip(contacts.names, labels, contacts.points, contacts.normals):
+    if state == SEP:
+      continue
+    moved = next_pose[:2] + geo.rotation(next_pose[2]) @ geo.to_body(pose, point[None])[0]
+    slip = float(geo.tangent_of(normal)[0] @ (moved - point))
+    if (state == STICK and abs(slip) > tol / 2) or (state == SLIDE_POS and slip < -tol / 2) or (
+        state not in (STICK, SLIDE_POS) and slip > tol / 2):
+      out.append(f"{where}: contact {name} is labelled {state} but slips {slip:+.4f} m to the next state")
+  return out
 
 
 def default_max_step(plan: Plan) -> float:
@@ -82,6 +119,8 @@ def check_plan(plan: Plan, tol: float = 2e-3, max_step: float | None = None) -> 
   max_step = default_max_step(plan) if max_step is None else max_step
   problems: list[str] = []
   pairs = geo.pair_index(env)
+  balance_lps: dict[int, tuple] = {}
+  relocation_lps: dict[int, tuple] = {}
   for k in range(len(plan)):
     pose = np.asarray(plan.box[k], dtype=float)
     where = f"state {k} (t={plan.t[k]:.3f} s)"
@@ -124,12 +163,21 @@ def check_plan(plan: Plan, tol: float = 2e-3, max_step: float | None = None) -> 
       if s != SEP and (abs(g) > tol or not ok):
         problems.append(f"{where}: contact {n} is labelled {s} but does not touch (gap {g:.4f} m)")
     if plan.relocation[k]:
-      if any(s != STICK for s in labels) or not _holdable(pose, contacts, labels, None, None, task):
+      # The finger jumps here: the environment alone must hold the box, every contact sticking.
+      resting = geo.detect_contacts(env, pose, a, tol)
+      lp = _balance_lp(pose, resting, (STICK,) * len(resting), None, None, task)
+      if lp is None:
         problems.append(f"{where}: relocation where the environment alone does not hold the box")
-    elif finger_point is not None:
-      normal = contact.normal_world(pose)
-      if not _holdable(pose, contacts, labels, finger_point, normal, task):
+      else:
+        relocation_lps[k] = lp
+    if finger_point is not None:
+      lp = _balance_lp(pose, contacts, labels, finger_point, contact.normal_world(pose), task)
+      if lp is None:
         problems.append(f"{where}: no quasi-static forces hold the box in mode '{plan.mode[k]}'")
+      else:
+        balance_lps[k] = lp
+    if k + 1 < len(plan):
+      problems += _slip_problems(where, pose, np.asarray(plan.box[k + 1], dtype=float), contacts, labels, tol)
     if k > 0:
       step = float(geo.motion_length(plan.box[k - 1], pose, a))
       if step > max_step:
@@ -137,6 +185,12 @@ def check_plan(plan: Plan, tol: float = 2e-3, max_step: float | None = None) -> 
       finger_step = float(np.linalg.norm(plan.finger[k, :2] - plan.finger[k - 1, :2]))
       if not plan.relocation[k] and finger_step > max_step + tol:
         problems.append(f"{where}: the finger jumps {finger_step:.4f} m without a relocation")
+  for k in _infeasible(relocation_lps):
+    problems.append(f"state {k} (t={plan.t[k]:.3f} s): relocation where the environment alone does not "
+                    "hold the box")
+  for k in _infeasible(balance_lps):
+    problems.append(f"state {k} (t={plan.t[k]:.3f} s): no quasi-static forces hold the box in mode "
+                    f"'{plan.mode[k]}'")
   goal_error = float(np.linalg.norm(plan.box[-1, :2] - np.asarray(task.goal_pose[:2])))
   if goal_error > task.goal_threshold:
     problems.append(f"last state: the box ends {goal_error:.4f} m from the goal "

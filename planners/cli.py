@@ -129,9 +129,9 @@ def run(args) -> int:
     bar.close()
   search = outcome.search
   if not outcome.found:
-    pose = search.nodes[search.best_node].pose
+    pose = outcome.best_pose()
     print(f"boxstep plan: no plan found within {params.max_samples} samples (seed {args.seed}); the best "
-          f"node got to {search.best_distance(task):.3f} m from the goal (box at x={pose[0]:.3f}, "
+          f"node got to {outcome.best_distance():.3f} m from the goal (box at x={pose[0]:.3f}, "
           f"z={pose[1]:.3f}, θ={pose[2]:.3f})", file=sys.stderr)
     return 1
   plan = outcome.plan

@@ -17,6 +17,7 @@ from planners.rrt import Planner, SearchResult
 
 @dataclasses.dataclass(frozen=True)
 class PlanningOutcome:
+  task: TaskSpec
   plan: Plan | None           # None when no node reached the goal within the sample budget
   search: SearchResult
   seconds: float              # wall time of the search and post-processing
@@ -26,9 +27,8 @@ class PlanningOutcome:
     return self.plan is not None
 
   def best_distance(self) -> float:
-    return self.search.best_distance(self.plan.task if self.plan is not None else self._task)
-
-  _task: TaskSpec = DEFAULT_TASK
+    """How close (position) the best node got to the goal."""
+    return self.search.best_distance(self.task)
 
   def best_pose(self) -> np.ndarray:
     return self.search.nodes[self.search.best_node].pose
@@ -43,4 +43,4 @@ def plan_motion(task: TaskSpec = DEFAULT_TASK, params: PlannerParams = PlannerPa
   start = time.perf_counter()
   search = Planner(task, params, seed).search(progress)
   plan = path_to_plan(search.path(), task, params, seed) if search.goal_node is not None else None
-  return PlanningOutcome(plan=plan, search=search, seconds=time.perf_counter() - start, _task=task)
+  return PlanningOutcome(task=task, plan=plan, search=search, seconds=time.perf_counter() - start)

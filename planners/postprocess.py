@@ -1,13 +1,15 @@
 """From the tree's path to a `Plan`: finer time resolution (the paper's second CMGMP modification).
 
-The path is a chain of edges, each a list of poses under one mode and one finger contact. Edges that share
-a finger contact form a piece (continuous finger motion); a relocation separates pieces. Each piece is
-resampled at the task's control rate: its path length (centre translation + box_half × rotation) divided
+The path is a chain of edges, each a list of poses under one mode and one finger contact. Consecutive
+edges with the same finger contact and mode form a run; a mode switch or a relocation starts a new one, so
+that every switch falls on a state and the mode at state k is the mode of the motion from k to k+1. Each
+run is resampled at the task's control rate: its path length (centre translation + box_half × rotation) divided
 by the nominal box speed gives its duration, rounded up to whole control steps, and states are placed at
 equal path length along it by screw interpolation between consecutive poses (exact for the planner's
 constant-twist steps, so a box pivoting about a corner stays on it). A relocation takes one control step:
-the box holds its pose while the finger jumps to the new contact; that state has `relocation=True` and the
-all-sticking mode of the box's contacts (the environment alone holds the box there).
+the box holds its pose while the finger jumps to the new contact (the environment alone holds it there);
+that state has `relocation=True`. As at every state, its mode label is the contact mode of the motion
+from it to the next state.
 
 The finger's world pose follows its body-frame contact rigidly (it sticks to the box face), so its angle
 θ_m is the box's rotation since the start.
@@ -22,23 +24,23 @@ import numpy as np
 from boxstep_brax.plan import Plan
 from boxstep_brax.task import TaskSpec
 from planners import geometry as geo
-from planners.modes import STICK, mode_label
 from planners.params import PlannerParams
 from planners.rrt import Edge
 
 ALGORITHM = "cmgmp-planar"
 
 
-def _pieces(edges: list[Edge]):
-  """[(finger, waypoints (n+1, 3), labels (n,))], split where the finger relocates."""
-  pieces = []
+def _runs(edges: list[Edge]):
+  """[(finger, waypoints (n+1, 3), label, relocated)]: consecutive edges with one finger contact and one
+  mode merged; a new run starts at every mode switch and every relocation."""
+  runs = []
   for e in edges:
-    if pieces and not e.relocated and pieces[-1][0] == e.finger:
-      pieces[-1][1].extend(e.poses[1:])
-      pieces[-1][2].extend([e.label] * (len(e.poses) - 1))
+    last = runs[-1] if runs else None
+    if last is not None and not e.relocated and last[0] == e.finger and last[2] == e.label:
+      last[1].extend(e.poses[1:])
     else:
-      pieces.append((e.finger, list(e.poses), [e.label] * (len(e.poses) - 1)))
-  return [(f, np.array(w), l) for f, w, l in pieces]
+      runs.append((e.finger, list(e.poses), e.label, e.relocated and last is not None))
+  return [(f, np.array(w), label, r) for f, w, label, r in runs]
 
 
 def resample_piece(waypoints: np.ndarray, labels: list[str], rot_length: float, speed: float,
@@ -60,19 +62,19 @@ def resample_piece(waypoints: np.ndarray, labels: list[str], rot_length: float, 
 
 
 def path_to_plan(edges: list[Edge], task: TaskSpec, params: PlannerParams, seed: int) -> Plan:
-  env = geo.environment(task, params.contact_tol)
   a, r = task.box_half, task.finger_radius
   dt = task.control_dt
   box, modes, relocation, contact, fingers = [], [], [], [], []
-  for k, (finger, waypoints, labels) in enumerate(_pieces(edges)):
-    poses, piece_modes = resample_piece(waypoints, labels, a, params.nominal_speed, dt)
-    relocated = k > 0
-    if relocated:
-      # The jump: the previous state's pose again, held by the environment alone.
-      c = geo.detect_contacts(env, poses[0], a, params.contact_tol)
-      piece_modes[0] = mode_label(c.names, (STICK,) * len(c))
+  for k, (finger, waypoints, label, relocated) in enumerate(_runs(edges)):
+    poses, run_modes = resample_piece(waypoints, [label] * (len(waypoints) - 1), a, params.nominal_speed, dt)
+    if k > 0 and not relocated:
+      # The previous run's last state starts this run: its mode is the mode of the motion from it.
+      modes[-1] = run_modes[0]
+      poses, run_modes = poses[1:], run_modes[1:]
+    # After a relocation the run starts with the previous state's pose again, with the new finger contact
+    # (the previous state keeps its mode: the box does not move between the two).
     box.append(poses)
-    modes += piece_modes
+    modes += run_modes
     relocation += [relocated] + [False] * (len(poses) - 1)
     contact.append(np.tile(finger.point_body(a), (len(poses), 1)))
     fingers.append(geo.finger_centres(poses, finger, a, r))

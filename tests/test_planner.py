@@ -223,7 +223,8 @@ def test_plans_at_the_control_rate_with_relocations_marked(outcomes):
     for k in np.flatnonzero(plan.relocation):
       np.testing.assert_array_equal(plan.box[k], plan.box[k - 1])  # the box waits while the finger jumps
       assert not np.allclose(plan.contact_body[k], plan.contact_body[k - 1])
-      assert all(s == "stick" for s in parse_mode_label(plan.mode[k]).values())
+      resting = contacts_at(plan.box[k])
+      assert mech.statically_stable(plan.box[k], resting, TASK)  # the environment alone holds it
     # Without a relocation, the finger's body-frame contact does not change.
     same = ~plan.relocation[1:]
     np.testing.assert_array_equal(plan.contact_body[1:][same], plan.contact_body[:-1][same])
@@ -262,6 +263,11 @@ def test_checker_finds_broken_plans(outcomes):
   assert any("jumps" in p for p in problems)
   mode = plan.mode.copy(); mode[k] = "free"
   assert any("no quasi-static forces" in p for p in check_plan(altered(plan, mode=mode)))
+  # Claiming the floor-pushing states stick, while the box slides along the floor.
+  sliding = [i for i, m in enumerate(plan.mode) if m == "c0@floor:slide+ c1@floor:slide+"]
+  assert sliding
+  mode = plan.mode.copy(); mode[sliding[1]] = "c0@floor:stick c1@floor:stick"
+  assert any("labelled stick but slips" in p for p in check_plan(altered(plan, mode=mode)))
   short = altered(plan, **{f: getattr(plan, f)[: len(plan) // 2] for f in
                            ("t", "box", "finger", "contact_body", "mode", "relocation")})
   assert any("from the goal" in p for p in check_plan(short))
