@@ -12,10 +12,12 @@ How the norms treat angles (a choice the paper leaves open):
 - Box-to-plan term: (Δx, Δz) plus the angle difference wrapped modulo π/2 into [−π/4, π/4). The box is
   square, so θ and θ + π/2 are the same body in the same place; a plan that rolls the box a quarter turn
   is tracked by a box that slides, and the error never exceeds (π/4)² however often the box has rolled.
-- Finger-to-plan term: (Δx, Δz) plus the angle difference wrapped modulo 2π into [−π, π). The finger is
-  a sphere, so its angle changes no contact geometry; the term is kept (the paper's q^m is a pose) but can
-  be scaled down with `finger_angle_scale` (0 drops it) if the spin it penalises fights the tiny torque
-  limit.
+- Finger-to-plan term: position only by default (`finger_angle_scale = 0`). The finger is a sphere, so
+  its angle changes no contact geometry, and the CMGMP plans carry the box's angle as the finger's θ_m
+  (a contact-frame artefact): tracking it would ask the 0.02 N·m torque limit to spin the sphere a
+  quarter turn for nothing, and would skew the nearest-plan-state search toward plan states whose θ_m
+  happens to match. `finger_angle_scale = 1` gives the paper's literal pose norm, the angle difference
+  then wrapped modulo 2π into [−π, π).
 - Velocities: all three components (linear and angular) of v^o and v^m.
 
 The wrapped differences are piecewise linear with slope 1, so every term has a finite gradient
@@ -50,7 +52,7 @@ class LossWeights:
   w_mv: float = 0.0
   w_mo: float = 0.0
   box_angle_scale: float = 1.0
-  finger_angle_scale: float = 1.0
+  finger_angle_scale: float = 0.0
 
   def __post_init__(self):
     for f in dataclasses.fields(self):

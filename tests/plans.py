@@ -24,7 +24,8 @@ def finger_behind(box: np.ndarray, task: TaskSpec) -> tuple[np.ndarray, np.ndarr
   contact = np.array([-task.box_half, task.finger_start_height])
   centre_body = contact + np.array([-task.finger_radius, 0.0])
   xz = np.stack([b[:2] + rotation(b[2]) @ centre_body for b in box])
-  finger = np.concatenate([xz, np.zeros((len(box), 1))], axis=1)
+  # Like the CMGMP plans, the finger's θ_m follows the box's θ (its contact frame).
+  finger = np.concatenate([xz, box[:, 2:3]], axis=1)
   return finger, np.tile(contact, (len(box), 1))
 
 

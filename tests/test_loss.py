@@ -17,7 +17,7 @@ from plans import step_plan
 T = DEFAULT_TASK
 A, R = T.box_half, T.finger_radius
 GOAL = jp.asarray(T.goal_pose)
-ALL_ONES = LossWeights(w_og=1, w_oo=1, w_mm=1, w_ov=1, w_mv=1, w_mo=1)
+ALL_ONES = LossWeights(w_og=1, w_oo=1, w_mm=1, w_ov=1, w_mv=1, w_mo=1, finger_angle_scale=1)
 
 loss_jit = jax.jit(loss, static_argnames=("weights", "task"))
 terms_jit = jax.jit(loss_terms, static_argnames=("weights", "task"))
@@ -77,6 +77,8 @@ def test_presets_switch_the_right_terms_on():
   assert UNGUIDED.w_oo == UNGUIDED.w_mm == 0 and not UNGUIDED.uses_plan
   assert (GUIDED.w_oo, GUIDED.w_mm, GUIDED.w_ov, GUIDED.w_mv, GUIDED.w_mo) == (25, 2, 0.125, 0, 0)
   assert GUIDED.w_og == GUIDED_W_OG and 0 < GUIDED.w_og < GUIDED.w_oo and GUIDED.uses_plan
+  # The sphere's angle is not tracked by default; the box's is.
+  assert GUIDED.finger_angle_scale == UNGUIDED.finger_angle_scale == 0 and GUIDED.box_angle_scale == 1
   # One state whose every term is 1 (unit velocities, a unit gap, unit pose errors): L is Σ w_i.
   x = state((2.5, 1.45, 0.0), (2.5, 1.45 + A + R + 1.0, 0.0), (1, 0, 0), (0, 1, 0))
   x_d = jp.array([2.5, 0.45, 0.0, 2.5, 1.45 + A + R, 0.0])
