@@ -44,7 +44,6 @@ def main(argv=None) -> int:
   parser.add_argument("--no-write", action="store_true", help="print only; do not append results")
   args = parser.parse_args(argv)
 
-  import numpy as np
 
   from boxstep_brax.task import DEFAULT_TASK
   from planners.check import check_plan

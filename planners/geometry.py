@@ -127,6 +127,7 @@ class Environment:
   x_min: float
   x_max: float
   z_max: float
+  pair_ids: dict = dataclasses.field(default_factory=dict, compare=False)  # pair name -> index
 
 
 def environment(task: TaskSpec, tol: float = 1e-3) -> Environment:
@@ -147,11 +148,13 @@ def environment(task: TaskSpec, tol: float = 1e-3) -> Environment:
   length = np.linalg.norm(end - start, axis=1)
   lo = np.array([-tol if s[4] else 0.0 for s in segs])
   hi = length + np.array([tol if s[5] else 0.0 for s in segs])
-  return Environment(
+  env = Environment(
       seg_names=tuple(s[0] for s in segs), seg_start=start, seg_dir=(end - start) / length[:, None],
       seg_len=length, seg_normal=np.array([s[3] for s in segs]), seg_lo=lo, seg_hi=hi,
       edge_names=("edge", "back_edge"), edges=np.array([[sx, h], [se, h]]),
       step_x=sx, step_end=se, step_height=h, x_min=x0, x_max=x1, z_max=z_max)
+  env.pair_ids.update({n: i for i, n in enumerate(pair_names(env))})
+  return env
 
 
 def solid_depth(env: Environment, points: np.ndarray) -> np.ndarray:
@@ -224,6 +227,12 @@ class Contacts:
     return point_velocity_rows(self.offsets(pose), tangent_of(self.normals))
 
 
+def pair_names(env: Environment) -> list[str]:
+  """Names of every feature pair, in `_all_pairs` order: 'c<corner>@<segment>', then '<edge>@f<face>'."""
+  return ([f"c{c}@{s}" for c in range(4) for s in env.seg_names]
+          + [f"{e}@f{f}" for e in env.edge_names for f in range(4)])
+
+
 def _all_pairs(env: Environment, pose: np.ndarray, half: float):
   """Every (box corner, segment) and (edge, box face) pair: names, points, normals, gaps, in-extent."""
   corners = box_corners(pose, half)                            # (4, 2)
@@ -233,7 +242,6 @@ def _all_pairs(env: Environment, pose: np.ndarray, half: float):
   in_cs = (arc >= env.seg_lo) & (arc <= env.seg_hi)
   n_cs = np.broadcast_to(env.seg_normal, gap_cs.shape + (2,))
   p_cs = np.broadcast_to(corners[:, None, :], gap_cs.shape + (2,))
-  names_cs = [f"c{c}@{s}" for c in range(4) for s in env.seg_names]
 
   rot = rotation(pose[2])
   face_n = FACE_NORMALS @ rot.T                                # (4, 2) world outward normals
@@ -245,9 +253,7 @@ def _all_pairs(env: Environment, pose: np.ndarray, half: float):
   in_ef = np.abs(along) <= half + 1e-9
   n_ef = np.broadcast_to(-face_n, gap_ef.shape + (2,))
   p_ef = np.broadcast_to(env.edges[:, None, :], gap_ef.shape + (2,))
-  names_ef = [f"{e}@f{f}" for e in env.edge_names for f in range(4)]
-
-  names = names_cs + names_ef
+  names = pair_names(env)
   points = np.concatenate([p_cs.reshape(-1, 2), p_ef.reshape(-1, 2)])
   normals = np.concatenate([n_cs.reshape(-1, 2), n_ef.reshape(-1, 2)])
   gaps = np.concatenate([gap_cs.ravel(), gap_ef.ravel()])
@@ -274,17 +280,14 @@ def contacts_by_name(env: Environment, pose: np.ndarray, half: float,
                      names: tuple[str, ...]) -> tuple[Contacts, np.ndarray]:
   """The named contact pairs at a pose (tracking a node's contacts along an edge) and whether each is
   still within its features' extent."""
-  all_names, points, normals, gaps, inside = _all_pairs(env, np.asarray(pose, dtype=float), half)
-  index = {n: i for i, n in enumerate(all_names)}
-  idx = np.array([index[n] for n in names], dtype=int)
+  _, points, normals, gaps, inside = _all_pairs(env, np.asarray(pose, dtype=float), half)
+  idx = np.array([env.pair_ids[n] for n in names], dtype=int)
   return (Contacts(names=tuple(names), points=points[idx], normals=normals[idx], gaps=gaps[idx]),
           inside[idx])
 
 
 def pair_index(env: Environment) -> dict[str, int]:
-  names = [f"c{c}@{s}" for c in range(4) for s in env.seg_names]
-  names += [f"{e}@f{f}" for e in env.edge_names for f in range(4)]
-  return {n: i for i, n in enumerate(names)}
+  return dict(env.pair_ids)
 
 
 # ---------------------------------------------------------------------------------------------------------

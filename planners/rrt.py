@@ -23,7 +23,7 @@ from boxstep_brax.errors import BoxstepError
 from boxstep_brax.task import TaskSpec
 from planners import geometry as geo
 from planners.mechanics import project_twists, solve_mechanics, statically_stable, twist_weight
-from planners.modes import SEP, STICK, Mode, all_sticking, contacting, enumerate_modes, mode_label
+from planners.modes import SEP, Mode, all_sticking, contacting, enumerate_modes, mode_label
 from planners.params import PlannerParams
 
 
