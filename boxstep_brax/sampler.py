@@ -127,10 +127,12 @@ def velocity_at(box_pose, box_velocity, point):
 
 def sample_state(key, interval, task: TaskSpec, config: SamplerConfig = DEFAULT_SAMPLER):
   """One Algorithm 1 state (12,) with x_o ~ U(interval); `interval` = (lo, hi) may be a traced array."""
-  lo, hi = jp.asarray(interval, dtype=float)[0], jp.asarray(interval, dtype=float)[1]
+  lo, hi = jp.asarray(interval, dtype=float)
   a = task.box_half
   keys = jax.random.split(key, 10)
-  u = lambda k, low, high: jax.random.uniform(k, (), minval=low, maxval=high)  # noqa: E731
+
+  def u(k, low, high):
+    return jax.random.uniform(k, (), minval=low, maxval=high)
 
   x_o = u(keys[0], lo, hi)
   z_o = resting_z(x_o, task) + u(keys[1], 0.0, config.lift(task))

@@ -162,3 +162,11 @@ def test_bad_arguments_raise(regions):
     sample_states(jax.random.PRNGKey(0), regions, T, "G", 0)
   with pytest.raises(BoxstepError, match="top_contact_prob"):
     SamplerConfig(top_contact_prob=1.5)
+
+
+def test_region_membership_is_traceable(regions):
+  x_o = jp.array([-0.1, 0.0, 0.5, 0.9, 1.3, 2.5, 2.6])
+  inside = jax.jit(lambda x: regions.contains(x, "G"))(x_o)
+  np.testing.assert_array_equal(np.asarray(inside), [False, True, True, True, True, True, False])
+  np.testing.assert_array_equal(np.asarray(regions.contains(x_o, "G1")), [0, 1, 1, 0, 0, 0, 0])
+  np.testing.assert_array_equal(np.asarray(regions.contains(x_o, "G2")), [0, 0, 0, 0, 1, 1, 0])
