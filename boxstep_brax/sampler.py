@@ -13,7 +13,7 @@ One sample (Algorithm 1):
 - The finger (section 5.1): on the vertical face away from the step (the face nearer x = 0) at a height
   z_o + U(−s, s), s = `contact_span`; if the box's centre is over the step top, with probability
   `top_contact_prob` instead above the top face at x_o + U(−s, s). Gap to the face ~ U[0, max_contact_gap].
-  θ_m = 0: a sphere's angle changes no contact, and the plans' finger does not turn.
+  θ_m = 0: a sphere's angle changes no contact, and the loss ignores it by default (see `loss`).
 - Velocities, a bounded set shaped by the contact conditions of the unperturbed box (resting on its
   support, finger at its face):
     ẋ_o ~ U[−box_vx_back, box_vx_forward]   mostly forward: the task pushes the box toward +x and G2 states
