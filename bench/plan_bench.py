@@ -52,6 +52,7 @@ def main(argv=None) -> int:
 
   params = PlannerParams() if args.max_samples is None else PlannerParams(max_samples=args.max_samples)
   plan_motion(DEFAULT_TASK, PlannerParams(max_samples=1), 0)  # warm imports and caches out of the timing
+  load_before = os.getloadavg()[0]
   rows = []
   for seed in range(args.seeds):
     outcome = plan_motion(DEFAULT_TASK, params, seed)
@@ -82,7 +83,9 @@ def main(argv=None) -> int:
       "median_check_s": round(statistics.median(r["check_s"] for r in rows), 3),
       "median_states": statistics.median(r["states"] for r in rows),
       "failed_seeds": [r["seed"] for r in rows if not (r["found"] and r["passed"])],
-      "note": "planning time = search + resampling, one process, seeds run one after the other",
+      "load_avg_1min": [round(load_before, 2), round(os.getloadavg()[0], 2)],
+      "note": "planning time = search + resampling, one process, seeds run one after the other; "
+              "load_avg_1min = machine load before/after (the cores are shared)",
   }
   print(json.dumps(figures))
   if args.no_write:
@@ -103,6 +106,8 @@ def main(argv=None) -> int:
             f"median check time |\n|---|---|---|---|---|---|\n"
             f"| {args.seeds} | {figures['success_rate']:.0%} | {figures['median_plan_s']:.2f} s | "
             f"{figures['max_plan_s']:.2f} s | {figures['median_samples']:g} | {figures['median_check_s']:.2f} s |\n"
+            + f"\nMachine load (1-min average) {figures['load_avg_1min'][0]} before, "
+              f"{figures['load_avg_1min'][1]} after: the cores were shared with other work.\n"
             + (f"\nFailed seeds: {figures['failed_seeds']}.\n" if figures["failed_seeds"] else ""))
   print(f"appended to {HERE / 'results.jsonl'} and {results_md}")
   return 0
