@@ -97,6 +97,8 @@ def run(args) -> int:
   from planners.params import PlannerParams
   from planners.rrt import check_task_plannable
 
+  if args.seed < 0:
+    raise BoxstepError(f"--seed must be a non-negative integer, got {args.seed}")
   if args.max_samples < 1:
     raise BoxstepError(f"--max-samples must be at least 1, got {args.max_samples}")
   out = Path(args.out)

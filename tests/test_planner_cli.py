@@ -42,6 +42,7 @@ def test_plan_writes_plan_and_picture_and_says_where(tmp_path, capsys):
 @pytest.mark.parametrize("argv, words", [
     (["--max-samples", "0"], ["--max-samples"]),
     (["--max-samples", "-3"], ["--max-samples"]),
+    (["--seed", "-1"], ["--seed"]),
     (["--out", "{tmp}/plan.txt"], [".npz"]),
     (["--out", "{tmp}/a_file/plan.npz"], ["not a directory"]),
     (["--out", "/proc/no_such_dir/plan.npz"], ["cannot write"]),
