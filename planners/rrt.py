@@ -159,6 +159,12 @@ class Planner:
       pose = pose + dq
     return pose
 
+  def _on_manifold(self, pose, active_names) -> bool:
+    if not active_names:
+      return True
+    c, _ = geo.contacts_by_name(self.env, pose, self.a, active_names)
+    return bool(np.all(np.abs(c.gaps) <= 0.1 * self.params.contact_tol))
+
   # -- extension ------------------------------------------------------------------------------------------
   def _candidate_modes(self, node: Node, v_star):
     if node.modes is None:
@@ -225,6 +231,8 @@ class Planner:
         break
       alpha = min(p.step_length, p.eps_trans - traveled, d_now) / vlen
       new = self._project(geo.advance(pose, v, alpha), active)
+      if not self._on_manifold(new, active):
+        break  # the projection cannot keep the mode's contacts (its twist is degenerate here)
       status = self._pose_ok(new, finger, active)
       if status != "ok":
         # Bisect to the last admissible fraction of the step: a new contact ends the edge touching.
@@ -239,6 +247,8 @@ class Planner:
         if lo * alpha * vlen < 1e-5:
           break
         new = self._project(geo.advance(pose, v, alpha * lo), active)
+        if not self._on_manifold(new, active):
+          break
       if float(self._distance(new, target, to_goal)) >= d_now - 1e-7:
         break
       traveled += float(geo.motion_length(pose, new, self.a))
@@ -246,10 +256,6 @@ class Planner:
       pose = new
       if status != "ok" or traveled >= p.eps_trans - 1e-9:
         break
-      if active:
-        c, _ = geo.contacts_by_name(self.env, pose, self.a, active)
-        if np.any(np.abs(c.gaps) > p.contact_tol):
-          break  # the projection could not keep the mode's contacts: end the edge here
     if len(poses) > 1:
       # The end pose must be holdable too (the next QP above checked every other pose).
       contacts, _ = geo.contacts_by_name(self.env, poses[-1], self.a, names)
