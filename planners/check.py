@@ -2,16 +2,15 @@
 
 Per state: the box does not penetrate floor or step (beyond tol) and stays in the workspace; the finger
 sphere does not penetrate them; the finger touches the box (|gap| ≤ tol) at its recorded body-frame contact;
-every contact the mode label names as touching is touching (and within its features); and some forces
-hold the box quasi-statically in that mode — environment forces in their friction cones (on the cone,
-opposing the slip, where sliding), the finger force in its cone and within the actuator limit, gravity
-balanced — decided by an LP (HiGHS) with no margin; and the motion to the next state agrees with the mode
-(no slip at sticking contacts, slip in the labelled direction at sliding ones). At a relocation state the environment alone must also
-hold the box (the finger is away), all its contacts sticking. Between consecutive states the box and
-(except on arrival at a relocation) the finger move at most `max_step`. The last box position lies within
-the task's goal threshold.
+every contact the mode label names as touching is touching (and within its features); some forces hold the
+box quasi-statically in that mode — environment forces in their friction cones (on the cone, opposing the
+slip, where sliding), the finger force in its cone and within the actuator limit, gravity balanced —
+decided by an LP (HiGHS) with no margin; and the motion to the next state agrees with the mode (no slip at
+sticking contacts, slip in the labelled direction at sliding ones). At a relocation state the environment
+alone must also hold the box (the finger is away), all its contacts sticking. Between consecutive states
+the box and (except on arrival at a relocation) the finger move at most `max_step`. The last box position
+lies within the task's goal threshold.
 """
-
 from __future__ import annotations
 
 import numpy as np
@@ -133,8 +132,7 @@ def check_plan(plan: Plan, tol: float = 2e-3, max_step: float | None = None) -> 
     clearance = geo.solid_distance(env, centre[None])[0] - radius
     if clearance < -tol:
       problems.append(f"{where}: the finger penetrates floor/step by {-clearance:.4f} m")
-    contact = geo.finger_contact_from_point(plan.contact_body[k], a) if np.all(
-        np.abs(np.abs(plan.contact_body[k]).max() - a) <= tol) else None
+    contact = geo.finger_contact_from_point(plan.contact_body[k], a, tol)
     if contact is None:
       problems.append(f"{where}: contact point {plan.contact_body[k]} is not on the box surface")
       finger_point = None
@@ -191,6 +189,7 @@ def check_plan(plan: Plan, tol: float = 2e-3, max_step: float | None = None) -> 
   for k in _infeasible(balance_lps):
     problems.append(f"state {k} (t={plan.t[k]:.3f} s): no quasi-static forces hold the box in mode "
                     f"'{plan.mode[k]}'")
+  problems.sort(key=lambda line: int(line.split()[1]))  # "state k (...)": in state order
   goal_error = float(np.linalg.norm(plan.box[-1, :2] - np.asarray(task.goal_pose[:2])))
   if goal_error > task.goal_threshold:
     problems.append(f"last state: the box ends {goal_error:.4f} m from the goal "

@@ -311,13 +311,14 @@ class FingerContact:
     return -rotation(pose[2]) @ FACE_NORMALS[self.face]
 
 
-def finger_contact_from_point(point_body: np.ndarray, half: float) -> FingerContact | None:
-  """Recovers the face and arc position of a body-frame contact point on the box surface."""
+def finger_contact_from_point(point_body: np.ndarray, half: float, tol: float = 1e-6) -> FingerContact | None:
+  """Recovers the face and arc position of a body-frame contact point on the box surface (within tol)."""
   p = np.asarray(point_body, dtype=float)
   k = int(np.argmax(FACE_NORMALS @ p))
-  if abs(FACE_NORMALS[k] @ p - half) > 1e-6 * max(1.0, half):
+  u = float(FACE_TANGENTS[k] @ p)
+  if abs(FACE_NORMALS[k] @ p - half) > tol or abs(u) > half + tol:
     return None
-  return FingerContact(face=k, u=float(FACE_TANGENTS[k] @ p))
+  return FingerContact(face=k, u=u)
 
 
 def finger_centres(poses: np.ndarray, finger: FingerContact, half: float, radius: float) -> np.ndarray:
