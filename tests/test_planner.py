@@ -182,6 +182,22 @@ def test_pushing_high_with_finger_friction_tips_the_box():
   assert mech.solve_mechanics(pose, c, tip, low, v_tip, TASK) is None
 
 
+def test_prescribed_pushes_high_on_the_face_tip_slide_or_hold():
+  # Quasi-dynamic responses to a given finger force at 0.2 above the centre: forward and up (the finger's
+  # friction lifting the back) tips the box about its front corner; horizontal and strong slides it; weak
+  # holds. Each response is the only mode in which the box can answer that push.
+  pose, c, modes = floor_modes()
+  high = geo.finger_contact_from_point(np.array([-A, 0.2]), A)
+  cfg = mech.MechanicsConfig(inertia_gain=1.0)
+  cases = {(3.5, 2.5): "c0@floor:sep c1@floor:stick", (5.5, 0.0): "c0@floor:slide+ c1@floor:slide+",
+           (2.0, 1.0): "c0@floor:stick c1@floor:stick"}
+  for force, expected in cases.items():
+    response = mech.responses(pose, c, modes, high, np.array(force), TASK, cfg)
+    assert {mode_label(c.names, m) for m in response} == {expected}, force
+  (tip,) = mech.responses(pose, c, modes, high, np.array([3.5, 2.5]), TASK, cfg).values()
+  assert tip[2] > 0  # clockwise: the top toward the step
+
+
 def test_static_stability_without_finger():
   pose, c, _ = floor_modes()
   assert mech.statically_stable(pose, c, TASK)
