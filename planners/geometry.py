@@ -93,12 +93,6 @@ def twist_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
   return np.array([w * (a[1] - c[1]), -w * (a[0] - c[0]), w])
 
 
-def interpolate(a: np.ndarray, b: np.ndarray, fraction) -> np.ndarray:
-  """Poses along the screw motion from a to b at the given fractions (exact for constant-twist steps)."""
-  v = twist_between(a, b)
-  return np.stack([advance(a, v, f) for f in np.atleast_1d(fraction)])
-
-
 def motion_length(a: np.ndarray, b: np.ndarray, rot_length: float) -> np.ndarray:
   """Path length of the box between poses: centre translation plus rot_length × rotation."""
   d = np.asarray(b) - np.asarray(a)
