@@ -15,8 +15,8 @@ finger to push above the edge, at the upper part of the face, with about m·g of
 that one finger can do that. The goal lies 2.5 m from the start on top of the step, so a box left at the
 start is off by 2.5 (the paper's unguided error, 2.53, is of that size). Friction is 0.5 between the box
 and the world and 1.0 at the finger, so that pivoting and pushing from above hold without slip while the
-box slides when pushed low. The finger is a 5 cm sphere whose weight the arm compensates (gravcomp), with a
-force limit of 25 N (about 2.5 m·g of the box) and a small torque limit with hinge armature and damping
+box slides when pushed low. The finger is a 5 cm sphere of 0.5 kg whose weight the arm compensates (gravcomp), with
+a force limit of 25 N (about 2.5 m·g of the box) and a small torque limit with hinge armature and damping
 (an unlimited torque spins the sphere up and the gradients go NaN). The simulator steps at 10 ms; the
 policy acts every second step (50 Hz).
 """
@@ -40,7 +40,7 @@ class TaskSpec:
   box_mass: float = 1.0
   # The finger: an actuated sphere.
   finger_radius: float = 0.05
-  finger_mass: float = 0.2
+  finger_mass: float = 0.5
   finger_hinge_armature: float = 1e-3
   finger_hinge_damping: float = 1e-2
   # The step fixture: its riser stands at x = step_x; it spans [step_x, step_x + step_length].

@@ -1,0 +1,195 @@
+"""The trainer: Algorithm 3 trimming, DAgger batches, a short real run, checkpoints, resume, devices."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import jax
+import jax.numpy as jp
+import numpy as np
+import pytest
+
+from boxstep_brax import BoxstepError
+from boxstep_brax.geometry import finger_on_pushing_side
+from train import checkpoints, networks
+from train.config import TrainConfig
+from train.reset import MAX_BOX_SPEED, dagger_batch, trim_length
+from train.trainer import get_trainer, train
+
+from plans import step_plan
+
+TINY = dict(batch_size=4, horizon=4, epochs=5, validation_every=2, validation_size=4, checkpoint_every=2,
+            learning_rate=1e-2)
+
+
+@pytest.fixture(scope="module")
+def plan():
+  return step_plan()
+
+
+# -- Algorithm 3 ------------------------------------------------------------------------------------
+
+def _trajectory(task, n=10):
+  """Box sliding along the floor at 0.5 m/s with the finger touching its pushing face."""
+  states = np.zeros((n, 12))
+  states[:, 0] = np.linspace(0.0, 0.3, n)
+  states[:, 1] = task.box_half
+  states[:, 6] = 0.5
+  finger = np.stack([np.asarray(finger_on_pushing_side(s[:3], 0.0, 0.0, task)) for s in states])
+  states[:, 3:5] = finger
+  return states
+
+
+@pytest.mark.parametrize("cut_at,how", [(None, "none"), (6, "leaves G"), (3, "overspeed"), (7, "loses contact")])
+def test_trimming_cuts_at_the_first_offending_state(task, cut_at, how):
+  states = _trajectory(task)
+  g = jp.array([-0.1, 0.25])
+  if how == "leaves G":
+    states = _trajectory(task)
+    g = jp.array([-0.1, states[5, 0] + 1e-3])  # state 6 is the first beyond G
+  elif how == "overspeed":
+    states[3:, 6] = MAX_BOX_SPEED + 0.5
+    g = jp.array([-0.1, 1.0])
+  elif how == "loses contact":
+    states[7:, 3] -= 0.15
+    g = jp.array([-0.1, 1.0])
+  else:
+    g = jp.array([-0.1, 1.0])
+  kept = int(trim_length(jp.asarray(states), g, task))
+  assert kept == (len(states) if cut_at is None else cut_at)
+
+
+# -- DAgger -----------------------------------------------------------------------------------------
+
+def test_dagger_batch_comes_from_a_rollout_of_the_policy(env32, task):
+  g = jp.array([0.0, 0.75])
+  n = 8
+
+  @jax.jit
+  def batch(push):
+    return dagger_batch(jax.random.PRNGKey(0), env32, lambda obs: push, g, n, task)
+
+  soft, kept_soft = batch(jp.array([0.1, 0.0, 0.0]))
+  hard, kept_hard = batch(jp.array([0.6, 0.0, 0.0]))
+  k = int(min(kept_soft, kept_hard))
+  assert k >= 2
+  # Same start, different policies: the visited states differ, and the harder push moved the box further.
+  assert not np.allclose(np.asarray(soft[:k]), np.asarray(hard[:k]))
+  assert float(hard[k - 1, 6]) > float(soft[k - 1, 6])
+  # Consecutive rows are consecutive control steps of one rollout: the box x advances by about v·dt.
+  dx = np.diff(np.asarray(hard[:k, 0]))
+  assert np.all(dx > -1e-3) and np.all(dx < MAX_BOX_SPEED * task.control_dt)
+
+
+# -- a short real run -------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def tiny_run(plan, tmp_path_factory):
+  out = tmp_path_factory.mktemp("run") / "guided"
+  config = TrainConfig(**TINY)
+  make_policy, params, metrics = train(plan=plan, config=config, checkpoint_dir=out)
+  return out, config, params, metrics
+
+
+def test_run_writes_every_output(tiny_run):
+  out, config, _, metrics = tiny_run
+  assert json.loads((out / "config.json").read_text()) == config.model_dump()
+  rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+  assert [r["epoch"] for r in rows] == list(range(config.epochs))
+  for key in ("loss", "grad_norm", "loss/oo", "loss/mm", "loss/og", "dagger", "env_steps_per_s", "wall_time"):
+    assert all(key in r for r in rows), key
+  assert sum("validation_loss" in r for r in rows) >= 2
+  assert list((out / "tb").glob("events.out.tfevents.*"))
+  steps = checkpoints.checkpoint_steps(out)
+  assert steps["latest"][-1] == config.epochs - 1 and len(steps["best"]) == 1
+  assert (out / "plan.npz").is_file()
+
+
+def test_training_lowers_the_guided_loss(tiny_run, plan):
+  out, config, params, metrics = tiny_run
+  with jax.enable_x64(config.float64):
+    trainer = get_trainer(plan, config)
+    initial = trainer.init_state()
+    trained = initial.replace(params=params["policy"])
+    before = float(trainer.validation_loss(initial))
+    after = float(trainer.validation_loss(trained))
+  assert np.isfinite(before) and after < before
+  assert not any(r["skipped"] for r in metrics["history"])
+
+
+def test_checkpoint_restores_identical_parameters(tiny_run):
+  out, config, params, _ = tiny_run
+  restored, _, saved_config, _, epoch = checkpoints.load_policy(out, "latest")
+  assert epoch == config.epochs - 1 and saved_config == config
+  for a, b in zip(jax.tree_util.tree_leaves(restored), jax.tree_util.tree_leaves(params["policy"])):
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+  assert networks.parameter_count(restored) == networks.TABLE2_PARAMETERS
+
+
+def test_interrupted_and_resumed_equals_uninterrupted(tiny_run, plan, tmp_path):
+  _, config, params, _ = tiny_run
+  out = tmp_path / "resumed"
+  train(plan=plan, config=config, checkpoint_dir=out, stop_after=3)   # checkpoint at epoch 1; epoch 2 lost
+  assert checkpoints.checkpoint_steps(out)["latest"] == [1]
+  _, resumed, _ = train(plan=plan, config=config, checkpoint_dir=out, resume=True)
+  for a, b in zip(jax.tree_util.tree_leaves(resumed["policy"]), jax.tree_util.tree_leaves(params["policy"])):
+    np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-6, atol=1e-9)
+  rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+  assert [r["epoch"] for r in rows] == list(range(config.epochs))  # the lost epoch 2 logged once
+
+
+def test_existing_run_is_not_overwritten(tiny_run, plan):
+  out, config, _, _ = tiny_run
+  before = (out / "metrics.jsonl").read_bytes()
+  with pytest.raises(BoxstepError, match="already exists"):
+    train(plan=plan, config=config, checkpoint_dir=out)
+  assert (out / "metrics.jsonl").read_bytes() == before
+
+
+def test_policy_has_table2_size():
+  params = networks.init_policy_params(jax.random.PRNGKey(0), init_scale=2.0)
+  assert networks.parameter_count(params) == 1107
+  small = networks.init_policy_params(jax.random.PRNGKey(0), init_scale=1.0)
+  np.testing.assert_allclose(np.asarray(params["params"]["output"]["bias"]),
+                             2.0 * np.asarray(small["params"]["output"]["bias"]))
+
+
+@pytest.mark.parametrize("overrides,match", [
+    (["dagger_prob=1.5"], "dagger_prob"), (["batch_size=0"], "batch_size"), (["colour=red"], "unknown"),
+    (["horizon=abc"], "horizon"), (["mode"], "key=value"),
+])
+def test_bad_config_is_refused_naming_the_key(overrides, match):
+  with pytest.raises(BoxstepError, match=match):
+    TrainConfig.create(None, overrides)
+
+
+# -- devices ----------------------------------------------------------------------------------------
+
+def test_two_host_devices_give_the_first_epoch_loss_of_one(tmp_path):
+  script = textwrap.dedent("""
+      import json, sys
+      sys.path.insert(0, "tests")
+      import jax
+      from plans import step_plan
+      from train.config import TrainConfig
+      from train.trainer import Trainer
+      jax.config.update("jax_enable_x64", True)
+      cfg = TrainConfig(batch_size=4, horizon=4, epochs=1, validation_size=4, dagger_prob=0.0)
+      plan = step_plan()
+      losses = []
+      for devices in (jax.devices()[:1], jax.devices()[:2]):
+          tr = Trainer(plan, cfg, devices=devices)
+          _, m = tr.epoch_step(tr.init_state(), 0)
+          losses.append(float(m["loss"]))
+      print(json.dumps({"n": jax.device_count(), "losses": losses}))
+  """)
+  env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+  out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=900,
+                       cwd=os.path.dirname(os.path.dirname(__file__)))
+  assert out.returncode == 0, out.stderr[-2000:]
+  result = json.loads(out.stdout.strip().splitlines()[-1])
+  assert result["n"] == 2
+  one, two = result["losses"]
+  assert np.isfinite(one) and two == pytest.approx(one, rel=1e-9)

@@ -1,0 +1,203 @@
+"""A run directory: resolved config, the plan, metrics (JSON lines + TensorBoard), Orbax checkpoints.
+
+  RUN/config.json          the resolved TrainConfig
+  RUN/plan.npz             the plan trained against (evaluation reads the task and regions from it)
+  RUN/metrics.jsonl        one JSON object per epoch
+  RUN/tb/                  TensorBoard events
+  RUN/checkpoints/latest/  every `checkpoint_every` epochs and at the end; the last `keep_checkpoints`
+  RUN/checkpoints/best/    the best by validation loss
+
+A checkpoint holds the policy parameters, the optimizer state, the observation normalizer, the non-finite
+counter, the epoch and the seed's keys. Orbax writes each checkpoint to a temporary folder and renames it
+when complete, so a crash mid-save leaves the previous checkpoints readable.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+import orbax.checkpoint as ocp
+
+from boxstep_brax.errors import BoxstepError
+from boxstep_brax.plan import Plan, load_plan, save_plan
+from train.config import TrainConfig
+
+LATEST, BEST = "latest", "best"
+
+
+def _manager(path: Path, keep: int, best: bool) -> ocp.CheckpointManager:
+  options = ocp.CheckpointManagerOptions(
+      max_to_keep=keep, create=True, enable_async_checkpointing=False,
+      best_fn=(lambda m: m["validation_loss"]) if best else None, best_mode="min")
+  return ocp.CheckpointManager(path.absolute(), options=options)
+
+
+def _tree(state, epoch: int) -> dict[str, Any]:
+  return {"state": state, "epoch": np.int64(epoch)}
+
+
+class RunDirectory:
+  def __init__(self, path: str | os.PathLike, config: TrainConfig, plan: Plan, resume: bool = False):
+    self.path = Path(path)
+    self.config = config
+    if resume:
+      if not (self.path / "config.json").is_file():
+        raise BoxstepError(f"{self.path}: nothing to resume (no run there)")
+      saved = TrainConfig.validated(json.loads((self.path / "config.json").read_text()))
+      changed = [k for k, v in saved.model_dump().items() if config.model_dump()[k] != v and k != "epochs"]
+      if changed:
+        raise BoxstepError(f"{self.path}: --resume with a different config ({', '.join(changed)})")
+      saved_plan = load_plan(self.path / "plan.npz")
+      if not saved_plan.equals(plan):
+        raise BoxstepError(f"{self.path}: --resume with a different plan than the run was started with")
+      # epochs may grow on resume; record the config now in force.
+      (self.path / "config.json").write_text(config.to_json())
+    else:
+      if self.path.exists() and any(self.path.iterdir()):
+        raise BoxstepError(f"{self.path}: already exists; pass --resume to continue it, or choose another --out")
+      try:
+        self.path.mkdir(parents=True, exist_ok=True)
+      except OSError as e:
+        raise BoxstepError(f"{self.path}: cannot create the run directory ({e.strerror})") from None
+      (self.path / "config.json").write_text(config.to_json())
+      save_plan(plan, self.path / "plan.npz")
+    ckpt = self.path / "checkpoints"
+    self.latest = _manager(ckpt / LATEST, config.keep_checkpoints, best=False)
+    self.best = _manager(ckpt / BEST, 1, best=True)
+    self._writer = None
+
+  # -- checkpoints ----------------------------------------------------------------------------------
+
+  def save_latest(self, epoch: int, state) -> None:
+    self.latest.save(epoch, args=ocp.args.StandardSave(_tree(state, epoch)), force=True)
+
+  def save_best(self, epoch: int, state, validation_loss: float) -> None:
+    self.best.save(epoch, args=ocp.args.StandardSave(_tree(state, epoch)),
+                   metrics={"validation_loss": float(validation_loss)}, force=True)
+
+  def best_validation_loss(self) -> float:
+    step = self.best.best_step()
+    if step is None:
+      return float("inf")
+    rows = [r for r in self.read_metrics() if r.get("epoch") == step and "validation_loss" in r]
+    return rows[-1]["validation_loss"] if rows else float("inf")
+
+  def restore_latest(self, template):
+    """(state, epoch) of the latest checkpoint; the metrics log is cut back to that epoch."""
+    step = self.latest.latest_step()
+    if step is None:
+      raise BoxstepError(f"{self.path}: nothing to resume (no checkpoint saved yet)")
+    state, epoch = restore(self.latest, step, template)
+    self._truncate_metrics(epoch)
+    return state, epoch
+
+  # -- metrics --------------------------------------------------------------------------------------
+
+  def log(self, row: dict) -> None:
+    with (self.path / "metrics.jsonl").open("a") as f:
+      f.write(json.dumps(row) + "\n")
+    self._log_tb(row)
+
+  def read_metrics(self) -> list[dict]:
+    path = self.path / "metrics.jsonl"
+    if not path.is_file():
+      return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+  def _truncate_metrics(self, epoch: int) -> None:
+    rows = [r for r in self.read_metrics() if r["epoch"] <= epoch]
+    tmp = self.path / "metrics.jsonl.tmp"
+    tmp.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    os.replace(tmp, self.path / "metrics.jsonl")
+    shutil.rmtree(self.path / "tb", ignore_errors=True)  # rewritten from the kept rows
+    for r in rows:
+      self._log_tb(r)
+
+  def _log_tb(self, row: dict) -> None:
+    if self._writer is None:
+      from tensorboardX import SummaryWriter
+      self._writer = SummaryWriter(str(self.path / "tb"))
+    for k, v in row.items():
+      if k != "epoch" and isinstance(v, (int, float)) and not isinstance(v, bool):
+        self._writer.add_scalar(k, v, row["epoch"])
+
+  def close(self) -> None:
+    self.latest.wait_until_finished()
+    self.best.wait_until_finished()
+    if self._writer is not None:
+      self._writer.close()
+
+
+def restore(manager: ocp.CheckpointManager, step: int, template):
+  abstract = jax.tree_util.tree_map(ocp.utils.to_shape_dtype_struct, _tree(template, 0))
+  tree = manager.restore(step, args=ocp.args.StandardRestore(abstract))
+  return tree["state"], int(tree["epoch"])
+
+
+def checkpoint_steps(run_dir: str | os.PathLike) -> dict[str, list[int]]:
+  """The saved epochs under latest/ and best/."""
+  out = {}
+  for kind in (LATEST, BEST):
+    d = Path(run_dir) / "checkpoints" / kind
+    out[kind] = sorted(int(p.name) for p in d.iterdir() if p.is_dir() and p.name.isdigit()) if d.is_dir() else []
+  return out
+
+
+def load_policy(run_dir: str | os.PathLike, which: str | int = "best"):
+  """(policy params, normalizer or None, TrainConfig, Plan, epoch) of a run's checkpoint.
+
+  `which`: 'best', 'latest', or an epoch number. Only the saved config, the plan and the network
+  definition are needed; the trainer is not built.
+  """
+  from train import networks
+
+  run_dir = Path(run_dir)
+  if not (run_dir / "config.json").is_file():
+    raise BoxstepError(f"{run_dir}: not a run directory (no config.json)")
+  try:
+    config = TrainConfig.validated(json.loads((run_dir / "config.json").read_text()))
+  except json.JSONDecodeError as e:
+    raise BoxstepError(f"{run_dir}/config.json: not valid JSON ({e})") from None
+  plan = load_plan(run_dir / "plan.npz")
+  steps = checkpoint_steps(run_dir)
+  if which == BEST:
+    kind, step = BEST, (steps[BEST][-1] if steps[BEST] else None)
+    if step is None:  # a run too short to validate: fall back to its latest
+      kind, step = LATEST, (steps[LATEST][-1] if steps[LATEST] else None)
+  elif which == LATEST:
+    kind, step = LATEST, (steps[LATEST][-1] if steps[LATEST] else None)
+  else:
+    try:
+      step = int(which)
+    except ValueError:
+      raise BoxstepError(f"--checkpoint {which!r}: expected best, latest or an epoch number") from None
+    kind = LATEST if step in steps[LATEST] else BEST if step in steps[BEST] else None
+    if kind is None:
+      raise BoxstepError(f"{run_dir}: no checkpoint at epoch {step} (saved: {sorted(set(sum(steps.values(), [])))})")
+  if step is None:
+    raise BoxstepError(f"{run_dir}: the run has no checkpoints yet")
+  manager = ocp.CheckpointManager((run_dir / "checkpoints" / kind).absolute(),
+                                  options=ocp.CheckpointManagerOptions(read_only=True))
+  try:
+    tree = manager.restore(step, args=ocp.args.StandardRestore())
+  except Exception as e:  # orbax raises many kinds for unreadable checkpoints
+    raise BoxstepError(f"{run_dir}: checkpoint {kind}/{step} cannot be read ({type(e).__name__})") from None
+  params = jax.tree_util.tree_map(np.asarray, tree["state"]["params"])
+  template = networks.init_policy_params(jax.random.PRNGKey(0))
+  if jax.tree_util.tree_structure(params) != jax.tree_util.tree_structure(template) or any(
+      a.shape != b.shape for a, b in zip(jax.tree_util.tree_leaves(params), jax.tree_util.tree_leaves(template))):
+    raise BoxstepError(f"{run_dir}: checkpoint {kind}/{step} holds another network than Table 2's policy")
+  normalizer = None
+  if config.normalize_observations:
+    from brax.training.acme import running_statistics
+    n = tree["state"]["normalizer"]
+    normalizer = running_statistics.RunningStatisticsState(
+        count=np.asarray(n["count"]), mean=np.asarray(n["mean"]), summed_variance=np.asarray(n["summed_variance"]),
+        std=np.asarray(n["std"]))
+  return params, normalizer, config, plan, int(tree["epoch"])

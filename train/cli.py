@@ -1,0 +1,81 @@
+"""`boxstep train --mode guided|unguided --plan PLAN --out runs/NAME [--config FILE] [--set k=v …] [--resume]`."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from boxstep_brax.errors import BoxstepError
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+  p.add_argument("--mode", choices=["guided", "unguided"], help="loss preset and target (default: config's)")
+  p.add_argument("--plan", required=True, help="plan file (.npz) from `boxstep plan`")
+  p.add_argument("--out", required=True, help="run directory to create (or continue with --resume)")
+  p.add_argument("--config", help="YAML/JSON file of config values")
+  p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                 help="override one config value (repeatable), e.g. --set batch_size=128")
+  p.add_argument("--resume", action="store_true", help="continue the run in --out from its latest checkpoint")
+  p.add_argument("--no-progress", action="store_true", help="no progress bar (one line every 10 epochs)")
+
+
+def run(args) -> int:
+  from boxstep_brax.plan import load_plan
+  from train.config import TrainConfig
+
+  fields = {"mode": args.mode} if args.mode else {}
+  config = TrainConfig.create(args.config, args.set, **fields)
+  plan = load_plan(args.plan)
+  out = Path(args.out)
+  if not args.resume and out.exists() and any(out.iterdir()):
+    raise BoxstepError(f"{out}: already exists; pass --resume to continue it, or choose another --out")
+  if args.resume and not (out / "config.json").is_file():
+    raise BoxstepError(f"{out}: nothing to resume (no run there)")
+  if not args.resume:
+    _check_writable(out)
+
+  import jax
+  from tqdm import tqdm
+
+  from train.trainer import train
+
+  print(f"training {config.mode} APG on {jax.devices()[0].platform.upper()} ({jax.device_count()} device(s)), "
+        f"|B|={config.batch_size}, N={config.horizon}, {config.epochs} epochs -> {out}", flush=True)
+  bar = tqdm(total=config.epochs, disable=args.no_progress, unit="epoch", dynamic_ncols=True)
+
+  def progress(epoch, row):
+    if bar.n == 0:
+      bar.n = epoch  # resumed runs start part-way
+    bar.update(1)
+    shown = {"loss": f"{row['loss']:.3g}", "|g|": f"{row['grad_norm']:.2g}"}
+    if "validation_loss" in row:
+      progress.last_val = row["validation_loss"]
+    if progress.last_val is not None:
+      shown["val"] = f"{progress.last_val:.3g}"
+    bar.set_postfix(shown)
+    if args.no_progress and (epoch % 10 == 0 or epoch == config.epochs - 1):
+      print(f"epoch {epoch}: " + ", ".join(f"{k} {v}" for k, v in shown.items()), flush=True)
+  progress.last_val = None
+
+  try:
+    _, _, metrics = train(plan=plan, config=config, progress_fn=progress, checkpoint_dir=out,
+                          resume=args.resume)
+  finally:
+    bar.close()
+  history = metrics["history"]
+  vals = [(r["validation_loss"], r["epoch"]) for r in history if "validation_loss" in r]
+  if vals:
+    best, at = min(vals)
+    print(f"best validation loss {best:.4g} at epoch {at}")
+  print(f"checkpoints: {out / 'checkpoints'} (latest/ and best/); metrics: {out / 'metrics.jsonl'}")
+  return 0
+
+
+def _check_writable(out: Path) -> None:
+  parent = out.parent if out.parent != Path("") else Path(".")
+  probe = parent
+  while not probe.exists():
+    probe = probe.parent
+  import os
+  if not os.access(probe, os.W_OK):
+    raise BoxstepError(f"{out}: cannot create the run directory ({probe} is not writable)")

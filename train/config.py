@@ -1,0 +1,96 @@
+"""The trainer's typed configuration: the paper's defaults, validated on construction.
+
+A config comes from defaults, then an optional YAML/JSON file, then `--set key=value` overrides; every
+value is checked (types, ranges, unknown keys) and a problem raises `BoxstepError` naming the key.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Literal
+
+import pydantic
+import yaml
+
+from boxstep_brax.errors import BoxstepError
+
+
+class TrainConfig(pydantic.BaseModel):
+  model_config = pydantic.ConfigDict(extra="forbid", frozen=True, strict=False)
+
+  mode: Literal["guided", "unguided"] = "guided"
+  # Algorithm 2: |B| initial states per epoch, each simulated for N control steps.
+  batch_size: int = pydantic.Field(64, ge=1)
+  horizon: int = pydantic.Field(32, ge=1)
+  epochs: int = pydantic.Field(300, ge=1)
+  # ε: the probability of a DAgger epoch (paper: 62.5 %).
+  dagger_prob: float = pydantic.Field(0.625, ge=0.0, le=1.0)
+  learning_rate: float = pydantic.Field(1e-3, gt=0.0)
+  lr_schedule: Literal["constant", "cosine"] = "constant"
+  grad_clip: float = pydantic.Field(1.0, gt=0.0)
+  # Table 2's MLP: random weights and biases, then multiplied by this (paper 5.1).
+  init_scale: float = pydantic.Field(1.0, gt=0.0)
+  normalize_observations: bool = False
+  # Eq. (1): the guided preset's goal weight (the paper gives none).
+  guided_w_og: float = pydantic.Field(1.0, ge=0.0)
+  # Physics. float64 by default: in float32, MJX's gradients through a box landing on the floor with a
+  # sideways velocity (as Algorithm 1's lifted samples do) come out NaN; in float64 they are finite.
+  solver_iterations: int = pydantic.Field(6, ge=1)
+  float64: bool = True
+  # Validation on fixed G1 states every `validation_every` epochs.
+  validation_every: int = pydantic.Field(10, ge=1)
+  validation_size: int = pydantic.Field(32, ge=1)
+  # Checkpoints every `checkpoint_every` epochs and at the end; the last `keep_checkpoints` are kept, and
+  # the best by validation loss.
+  checkpoint_every: int = pydantic.Field(25, ge=1)
+  keep_checkpoints: int = pydantic.Field(3, ge=1)
+  # A non-finite loss or gradient skips the update; this many in a row stop the run.
+  max_nonfinite_in_a_row: int = pydantic.Field(20, ge=1)
+  seed: int = 0
+
+  @classmethod
+  def create(cls, file: str | Path | None = None, overrides: list[str] | None = None,
+             **fields: Any) -> "TrainConfig":
+    """Defaults < file < fields < `key=value` overrides."""
+    values: dict[str, Any] = {}
+    if file is not None:
+      values.update(_read_file(Path(file)))
+    values.update(fields)
+    for item in overrides or []:
+      key, sep, raw = item.partition("=")
+      if not sep or not key:
+        raise BoxstepError(f"--set {item!r}: expected key=value")
+      if key not in cls.model_fields:
+        raise BoxstepError(f"--set {key}: unknown config key (known: {', '.join(cls.model_fields)})")
+      values[key] = yaml.safe_load(raw) if raw else raw
+    return cls.validated(values)
+
+  @classmethod
+  def validated(cls, values: dict[str, Any]) -> "TrainConfig":
+    try:
+      return cls(**values)
+    except pydantic.ValidationError as e:
+      first = e.errors()[0]
+      where = ".".join(str(p) for p in first["loc"]) or "config"
+      got = first.get("input")
+      if first["type"] == "extra_forbidden":
+        raise BoxstepError(f"config: unknown key {where!r}") from None
+      raise BoxstepError(f"config: {where}={got!r}: {first['msg']}") from None
+
+  def to_json(self) -> str:
+    return json.dumps(self.model_dump(), indent=2, sort_keys=True)
+
+
+def _read_file(path: Path) -> dict[str, Any]:
+  if not path.is_file():
+    raise BoxstepError(f"{path}: no such config file")
+  try:
+    data = yaml.safe_load(path.read_text())  # YAML is a superset of JSON
+  except (yaml.YAMLError, UnicodeDecodeError) as e:
+    raise BoxstepError(f"{path}: not valid YAML/JSON ({str(e).splitlines()[0]})") from None
+  if data is None:
+    return {}
+  if not isinstance(data, dict):
+    raise BoxstepError(f"{path}: a config file must hold a mapping of keys to values")
+  return data

@@ -1,0 +1,66 @@
+"""The reset distribution of Algorithm 2: Algorithm 1 batches, and DAgger rollouts trimmed by Algorithm 3.
+
+Everything here is traceable, so that one compiled epoch function serves both kinds of batch.
+
+Refilling a trimmed DAgger batch (static shapes under jit): the rollout keeps its states up to the first
+one Algorithm 3 rejects; the remaining |B| − c slots are fresh Algorithm 1 samples from all of G. Repeating
+the kept states instead would weight a short rollout's few states many times over, and padding with masked
+slots would waste the batch; fresh samples keep |B| distinct, valid initial states. The number kept is
+logged (`dagger_kept`).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jp
+
+from boxstep_brax.geometry import state_gap
+from boxstep_brax.sampler import sample_batch, sample_state
+from boxstep_brax.task import TaskSpec
+
+MAX_BOX_SPEED = 4.0  # Algorithm 3: ẋ_o > 4 ends the trajectory
+MAX_GAP = 0.1        # Algorithm 3: g ≥ 0.1 ends it
+
+
+def trim_length(states, interval_g, task: TaskSpec, max_speed: float = MAX_BOX_SPEED,
+                max_gap: float = MAX_GAP):
+  """Algorithm 3: how many leading states of a trajectory (T, 12) to keep.
+
+  The trajectory is cut at the first state whose box x leaves G, whose ẋ_o exceeds `max_speed`, or whose
+  finger-box gap reaches `max_gap`; that state and all after it are dropped.
+  """
+  lo, hi = interval_g[0], interval_g[1]
+  x, vx = states[:, 0], states[:, 6]
+  gaps = jax.vmap(lambda s: state_gap(s, task))(states)
+  bad = (x < lo) | (x > hi) | (vx > max_speed) | (gaps >= max_gap)
+  return jp.where(jp.any(bad), jp.argmax(bad), states.shape[0]).astype(jp.int32)
+
+
+def policy_rollout(env, policy, x0, steps: int):
+  """The states (steps, 12) visited from x0 by the policy, the initial state excluded."""
+  def body(state, _):
+    state = env.step(state, policy(state.obs))
+    return state, state.obs
+  return jax.lax.scan(body, env.reset_to(x0), None, length=steps)[1]
+
+
+def dagger_batch(key, env, policy, interval_g, n: int, task: TaskSpec):
+  """|B| = n states: one Algorithm 1 sample rolled out with the current policy, trimmed, refilled.
+
+  Returns (states (n, 12), kept): the first `kept` rows come from the rollout.
+  """
+  k_start, k_fill = jax.random.split(key)
+  x0 = sample_state(k_start, interval_g, task)
+  visited = policy_rollout(env, policy, x0, n)
+  kept = trim_length(visited, interval_g, task)
+  fill = sample_batch(k_fill, interval_g, n, task)
+  use_visited = (jp.arange(n) < kept)[:, None]
+  return jp.where(use_visited, visited, fill), kept
+
+
+def region_batch(key, interval_g1, interval_g2, n: int, task: TaskSpec):
+  """|B| = n Algorithm 1 samples, all from G1 or all from G2 (equal odds). Returns (states, in_g2)."""
+  k_region, k_states = jax.random.split(key)
+  in_g2 = jax.random.bernoulli(k_region)
+  interval = jp.where(in_g2, interval_g2, interval_g1)
+  return sample_batch(k_states, interval, n, task), in_g2

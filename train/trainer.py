@@ -1,0 +1,263 @@
+"""Guided APG: Algorithm 2 epochs with the DAgger-with-trimming reset distribution, on MJX through Brax.
+
+Modelled on `brax.training.agents.apg.train` — same shape of arguments and return value
+`(make_policy, params, metrics)` — but written for JAX ≥ 0.10 (Brax 0.14.2's APG calls the removed
+`jax.device_put_replicated`) and for the paper's epoch: each epoch draws a fresh batch of initial states
+(Algorithm 1 samples from G1 or G2, or a trimmed DAgger rollout of the current policy), simulates each for
+N control steps, and takes one optimizer step on −mean reward of the plan-conditioned wrapper (eq. 1).
+
+Brax's AutoResetWrapper would restart every episode from its first cached state, so it is not used: each
+epoch builds its env states with `reset_to` from the states it drew.
+
+Data parallel: the batch is sharded over all local devices along one mesh axis ('batch'), parameters are
+replicated; XLA partitions the vmapped rollout. One device is the common case.
+
+Determinism: epoch e draws its randomness from fold_in(key, e) of a key fixed by the seed, so a run resumed from a
+checkpoint continues the same random stream as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import flax.struct
+import jax
+import jax.numpy as jp
+import numpy as np
+import optax
+from brax.training.acme import running_statistics, specs
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from boxstep_brax.env import STATE_SIZE, BoxStepEnv
+from boxstep_brax.errors import BoxstepError
+from boxstep_brax.loss import GUIDED, UNGUIDED
+from boxstep_brax.plan import Plan, check_plan_task
+from boxstep_brax.reward import PlanRewardWrapper
+from boxstep_brax.sampler import sample_states, sampling_regions
+from train import checkpoints, networks
+from train.config import TrainConfig
+from train.reset import dagger_batch, region_batch
+
+VALIDATION_SEED_OFFSET = 1_000_003  # validation states come from their own fixed stream
+
+
+@flax.struct.dataclass
+class TrainState:
+  params: Any
+  opt_state: Any
+  normalizer: running_statistics.RunningStatisticsState
+  nonfinite_in_a_row: jax.Array
+
+
+def loss_weights(config: TrainConfig):
+  if config.mode == "guided":
+    return dataclasses.replace(GUIDED, w_og=config.guided_w_og)
+  return UNGUIDED
+
+
+def make_env(plan: Plan, config: TrainConfig) -> PlanRewardWrapper:
+  env = BoxStepEnv(plan.task, solver_iterations=config.solver_iterations, float64=config.float64)
+  return PlanRewardWrapper(env, plan, loss_weights(config), guided=config.mode == "guided")
+
+
+def make_optimizer(config: TrainConfig) -> optax.GradientTransformation:
+  if config.lr_schedule == "cosine":
+    lr = optax.cosine_decay_schedule(config.learning_rate, config.epochs)
+  else:
+    lr = config.learning_rate
+  return optax.chain(optax.clip_by_global_norm(config.grad_clip), optax.adam(lr))
+
+
+class Trainer:
+  """The compiled pieces of a training run: the epoch step and the validation loss."""
+
+  def __init__(self, plan: Plan, config: TrainConfig, devices=None):
+    self.plan, self.config = plan, config
+    self.task = plan.task
+    self.env = make_env(plan, config)
+    self.regions = sampling_regions(plan, self.task)
+    self.optimizer = make_optimizer(config)
+    devices = jax.local_devices() if devices is None else devices
+    if config.batch_size % len(devices):
+      raise BoxstepError(f"config: batch_size={config.batch_size} must be a multiple of the number of "
+                         f"devices ({len(devices)})")
+    self.mesh = Mesh(np.array(devices), ("batch",))
+    self.batch_sharding = NamedSharding(self.mesh, PartitionSpec("batch"))
+    self.replicated = NamedSharding(self.mesh, PartitionSpec())
+    self.init_key, self.epoch_key = jax.random.split(jax.random.PRNGKey(config.seed))
+    self.validation_states = jax.device_put(
+        sample_states(jax.random.PRNGKey(config.seed + VALIDATION_SEED_OFFSET), self.regions, self.task, "G1",
+                      config.validation_size),
+        self.batch_sharding if config.validation_size % len(devices) == 0 else self.replicated)
+    self.epoch_step = jax.jit(self._epoch_step)
+    self.validation_loss = jax.jit(lambda ts: self._batch_loss(ts.params, ts.normalizer,
+                                                               self.validation_states)[0])
+
+  # -- state ----------------------------------------------------------------------------------------
+
+  def init_state(self) -> TrainState:
+    params = networks.init_policy_params(self.init_key, self.config.init_scale)
+    normalizer = running_statistics.init_state(specs.Array((STATE_SIZE,), jp.dtype(float)))
+    state = TrainState(params=params, opt_state=self.optimizer.init(params), normalizer=normalizer,
+                       nonfinite_in_a_row=jp.zeros((), jp.int32))
+    return jax.device_put(state, self.replicated)
+
+  def policy_fn(self, params, normalizer) -> Callable:
+    return networks.make_policy(params, normalizer if self.config.normalize_observations else None)
+
+  # -- the epoch ------------------------------------------------------------------------------------
+
+  def _batch_loss(self, params, normalizer, states):
+    """−mean reward over |B| rollouts of N steps; also the mean of each eq. (1) term."""
+    policy = self.policy_fn(params, normalizer)
+    env, horizon = self.env, self.config.horizon
+
+    def rollout(x0):
+      def body(state, _):
+        state = env.step(state, policy(state.obs))
+        terms = {k: v for k, v in state.metrics.items() if k.startswith("loss/")}
+        return state, (state.reward, terms)
+      _, (rewards, terms) = jax.lax.scan(body, env.reset_to(x0), None, length=horizon)
+      return -jp.mean(rewards), jax.tree_util.tree_map(jp.mean, terms)
+
+    states = jax.lax.with_sharding_constraint(states, self.batch_sharding)
+    losses, terms = jax.vmap(rollout)(states)
+    return jp.mean(losses), jax.tree_util.tree_map(jp.mean, terms)
+
+  def draw_batch(self, key, state: TrainState):
+    """Algorithm 2's batch B for one epoch, and what kind it is."""
+    cfg, regions = self.config, self.regions
+    k_y, k_region, k_dagger = jax.random.split(key, 3)
+    is_dagger = jax.random.uniform(k_y) <= cfg.dagger_prob  # Algorithm 2: y > ε samples, else DAgger
+    g, g1, g2 = (jp.asarray(regions.interval(r)) for r in ("G", "G1", "G2"))
+    policy = self.policy_fn(jax.lax.stop_gradient(state.params), state.normalizer)
+
+    def dagger(_):
+      states, kept = dagger_batch(k_dagger, self.env.unwrapped, policy, g, cfg.batch_size, self.task)
+      return states, kept, jp.array(False)
+
+    def sampled(_):
+      states, in_g2 = region_batch(k_region, g1, g2, cfg.batch_size, self.task)
+      return states, jp.array(0, jp.int32), in_g2
+
+    states, kept, in_g2 = jax.lax.cond(is_dagger, dagger, sampled, None)
+    return states, {"dagger": is_dagger, "dagger_kept": kept, "region_g2": in_g2}
+
+  def _epoch_step(self, state: TrainState, epoch):
+    key = jax.random.fold_in(self.epoch_key, epoch)
+    states, batch_info = self.draw_batch(key, state)
+    normalizer = state.normalizer
+    if self.config.normalize_observations:
+      normalizer = running_statistics.update(normalizer, states)
+    (loss, terms), grads = jax.value_and_grad(self._batch_loss, has_aux=True)(state.params, normalizer,
+                                                                              states)
+    grad_norm = optax.global_norm(grads)
+    finite = jp.isfinite(loss) & jp.isfinite(grad_norm)
+    updates, opt_state = self.optimizer.update(grads, state.opt_state, state.params)
+    params = optax.apply_updates(state.params, updates)
+    # A non-finite loss or gradient is never applied: keep the old parameters and optimizer state.
+    keep = lambda new, old: jax.tree_util.tree_map(lambda a, b: jp.where(finite, a, b), new, old)  # noqa
+    new_state = TrainState(params=keep(params, state.params), opt_state=keep(opt_state, state.opt_state),
+                           normalizer=keep(normalizer, state.normalizer),
+                           nonfinite_in_a_row=jp.where(finite, 0, state.nonfinite_in_a_row + 1))
+    metrics = {"loss": loss, "grad_norm": grad_norm, "skipped": ~finite, **terms, **batch_info}
+    return new_state, metrics
+
+
+def _host(metrics: dict) -> dict:
+  out = {}
+  for k, v in jax.device_get(metrics).items():
+    v = np.asarray(v)
+    out[k] = bool(v) if v.dtype == np.bool_ else (int(v) if np.issubdtype(v.dtype, np.integer) else float(v))
+  return out
+
+
+# Config fields that change nothing compiled: trainers differing only in these share compiled functions.
+_RUN_ONLY_FIELDS = {"epochs", "checkpoint_every", "keep_checkpoints", "validation_every", "max_nonfinite_in_a_row"}
+_TRAINERS: dict[tuple, Trainer] = {}
+
+
+def plan_fingerprint(plan: Plan) -> str:
+  import hashlib
+  h = hashlib.sha256(json.dumps(plan.header(), sort_keys=True).encode())
+  for k in ("t", "box", "finger", "contact_body", "relocation"):
+    h.update(np.ascontiguousarray(getattr(plan, k)).tobytes())
+  return h.hexdigest()
+
+
+def get_trainer(plan: Plan, config: TrainConfig) -> Trainer:
+  """A Trainer for (plan, config), reused when only run-length settings differ (saves recompiles)."""
+  exclude = set(_RUN_ONLY_FIELDS) - ({"epochs"} if config.lr_schedule == "cosine" else set())
+  key = (plan_fingerprint(plan), config.model_dump_json(exclude=exclude), bool(jax.config.jax_enable_x64),
+         tuple(jax.local_devices()))
+  if key not in _TRAINERS:
+    _TRAINERS[key] = Trainer(plan, config)
+  return _TRAINERS[key]
+
+
+def train(environment=None, plan: Plan | None = None, config: TrainConfig | None = None,
+          progress_fn: Callable[[int, dict], None] = lambda *_: None, checkpoint_dir: str | Path | None = None,
+          resume: bool = False, stop_after: int | None = None):
+  """Trains the Table 2 policy by guided (or unguided) APG; returns (make_policy, params, metrics).
+
+  `environment` is accepted for Brax's signature; the env is built from the plan's task and the config
+  (its reward wrapper needs the plan). `checkpoint_dir` receives Orbax checkpoints, `metrics.jsonl`,
+  TensorBoard events, `config.json` and the plan. `stop_after` ends the run after that many epochs (as an
+  interruption would).
+  """
+  del environment
+  if plan is None:
+    raise BoxstepError("train: a plan is needed (its task and its sampling regions)")
+  config = config or TrainConfig()
+  with jax.enable_x64(config.float64):
+    return _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after)
+
+
+def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after):
+  trainer = get_trainer(plan, config)
+  state = trainer.init_state()
+  start_epoch = 0
+  run = checkpoints.RunDirectory(checkpoint_dir, config, plan, resume=resume) if checkpoint_dir else None
+  if run is not None and resume:
+    state, last = run.restore_latest(state)
+    start_epoch = last + 1
+
+  history: list[dict] = []
+  best = run.best_validation_loss() if run is not None else float("inf")
+  t_start = time.perf_counter()
+  last_epoch = start_epoch - 1
+  end = config.epochs if stop_after is None else min(config.epochs, start_epoch + stop_after)
+  for epoch in range(start_epoch, end):
+    t0 = time.perf_counter()
+    state, metrics = trainer.epoch_step(state, epoch)
+    row = _host(metrics)
+    dt = time.perf_counter() - t0
+    row.update(epoch=epoch, wall_time=round(time.perf_counter() - t_start, 3),
+               env_steps_per_s=config.batch_size * config.horizon / dt)
+    validate = epoch % config.validation_every == 0 or epoch == config.epochs - 1
+    if validate:
+      row["validation_loss"] = float(trainer.validation_loss(state))
+    history.append(row)
+    last_epoch = epoch
+    if run is not None:
+      run.log(row)
+      if validate and row["validation_loss"] < best:
+        best = row["validation_loss"]
+        run.save_best(epoch, state, best)
+      if (epoch + 1) % config.checkpoint_every == 0 or epoch == config.epochs - 1:
+        run.save_latest(epoch, state)
+    progress_fn(epoch, row)
+    if int(state.nonfinite_in_a_row) >= config.max_nonfinite_in_a_row:
+      if run is not None:
+        run.close()
+      raise BoxstepError(f"train: {config.max_nonfinite_in_a_row} non-finite losses or gradients in a row "
+                         f"at epoch {epoch}; stopped (the last good checkpoint is intact)")
+  if run is not None:
+    run.close()
+  params = {"policy": state.params, "normalizer": state.normalizer if config.normalize_observations else None}
+  make = lambda p: networks.make_policy(p["policy"], p["normalizer"])  # noqa: E731
+  return make, params, {"history": history, "last_epoch": last_epoch}
