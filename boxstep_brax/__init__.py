@@ -16,11 +16,15 @@ from brax import envs as _envs
 
 from boxstep_brax.env import ACTION_SIZE, STATE_SIZE, BoxStepEnv
 from boxstep_brax.errors import BoxstepError, PlanFileError, TaskSpecError
+from boxstep_brax.loss import GUIDED, UNGUIDED, LossWeights
 from boxstep_brax.plan import Plan, load_plan, save_plan
+from boxstep_brax.reward import PlanRewardWrapper
+from boxstep_brax.sampler import SamplerConfig, sample_states, sampling_regions
 from boxstep_brax.task import DEFAULT_TASK, TaskSpec
 
 ENV_NAME = "box_step"
 _envs.register_environment(ENV_NAME, BoxStepEnv)
 
 __all__ = ["ACTION_SIZE", "STATE_SIZE", "BoxStepEnv", "BoxstepError", "PlanFileError", "TaskSpecError",
-           "Plan", "load_plan", "save_plan", "DEFAULT_TASK", "TaskSpec", "ENV_NAME"]
+           "GUIDED", "UNGUIDED", "LossWeights", "Plan", "load_plan", "save_plan", "PlanRewardWrapper",
+           "SamplerConfig", "sample_states", "sampling_regions", "DEFAULT_TASK", "TaskSpec", "ENV_NAME"]

@@ -1,0 +1,117 @@
+"""Trainer throughput against its limit: one guided training epoch vs bare jax.grad of an MJX rollout.
+
+Side by side in one run, same batch |B|, horizon N, policy, solver iterations and precision:
+  epoch:    `Trainer.epoch_step` — Algorithm 2's batch (DAgger rollout or Algorithm 1 samples), the
+            plan-conditioned reward, forward + backward through MJX, clipping, Adam, NaN guard;
+  baseline: `jax.grad` of the mean of a plain quadratic cost over a vmapped N-step rollout of the same
+            policy through the same unrolled MJX step, from fixed initial states.
+env-steps/s counts |B|·N control steps per epoch (each = task.control_substeps simulator steps). The ratio
+epoch/baseline is the efficiency of everything the trainer adds to differentiable simulation.
+
+  python bench/train_bench.py [--batch 64 256] [--horizon 32] [--epochs 6] [--float32]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jp
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from bench_common import append_result, hardware  # noqa: E402
+
+
+def timed(fn, repeats):
+  """(first call incl. compile, best of `repeats` later calls) in seconds; fn() must block."""
+  t0 = time.perf_counter()
+  fn()
+  first = time.perf_counter() - t0
+  best = float("inf")
+  for _ in range(repeats):
+    t0 = time.perf_counter()
+    fn()
+    best = min(best, time.perf_counter() - t0)
+  return first, best
+
+
+def bench_one(plan, batch, horizon, repeats, float64):
+  from boxstep_brax.sampler import sample_states
+  from train import networks
+  from train.config import TrainConfig
+  from train.trainer import Trainer
+
+  config = TrainConfig(batch_size=batch, horizon=horizon, validation_size=min(batch, 32), float64=float64)
+  trainer = Trainer(plan, config)
+  state = trainer.init_state()
+  epoch = [0]
+
+  def run_epoch():
+    nonlocal state
+    state, m = trainer.epoch_step(state, epoch[0])
+    epoch[0] += 1
+    jax.block_until_ready(m["loss"])
+
+  env = trainer.env.unwrapped
+  states = sample_states(jax.random.PRNGKey(1), trainer.regions, plan.task, "G1", batch)
+  goal = jp.asarray(plan.task.goal_pose[:2])
+
+  def bare_loss(params):
+    def rollout(x0):
+      def body(s, _):
+        s = env.step(s, networks.apply_policy(params, s.obs))
+        return s, jp.sum((s.obs[:2] - goal) ** 2) + 0.1 * jp.sum(s.obs[6:] ** 2)
+      return jp.mean(jax.lax.scan(body, env.reset_to(x0), None, length=horizon)[1])
+    return jp.mean(jax.vmap(rollout)(states))
+
+  bare_grad = jax.jit(jax.grad(bare_loss))
+  params = state.params
+
+  def run_bare():
+    jax.block_until_ready(bare_grad(params))
+
+  epoch_first, epoch_t = timed(run_epoch, repeats)
+  bare_first, bare_t = timed(run_bare, repeats)
+  steps = batch * horizon
+  return {
+      "batch": batch, "horizon": horizon, "float64": float64,
+      "epoch_env_steps_per_s": round(steps / epoch_t), "bare_grad_env_steps_per_s": round(steps / bare_t),
+      "ratio": round(bare_t / epoch_t, 3), "epoch_s": round(epoch_t, 4), "bare_s": round(bare_t, 4),
+      "epoch_first_call_s": round(epoch_first, 1), "bare_first_call_s": round(bare_first, 1),
+  }
+
+
+def main():
+  ap = argparse.ArgumentParser()
+  ap.add_argument("--batch", type=int, nargs="+", default=[64])
+  ap.add_argument("--horizon", type=int, default=32)
+  ap.add_argument("--repeats", type=int, default=5)
+  ap.add_argument("--float32", action="store_true", help="float32 (default: float64, the trainer's default)")
+  ap.add_argument("--plan", help="plan file (default: plan seed 0 now)")
+  ap.add_argument("--no-record", action="store_true")
+  args = ap.parse_args()
+  float64 = not args.float32
+  jax.config.update("jax_enable_x64", float64)
+
+  from boxstep_brax.plan import load_plan
+  if args.plan:
+    plan = load_plan(args.plan)
+  else:
+    from planners.cmgmp import plan_motion
+    plan = plan_motion(seed=0).plan
+  print(f"hardware: {hardware()}")
+  rows = []
+  for b in args.batch:
+    row = bench_one(plan, b, args.horizon, args.repeats, float64)
+    print(row, flush=True)
+    rows.append(row)
+  if not args.no_record:
+    append_result("bench/train_bench.py " + " ".join(sys.argv[1:]), {"runs": rows})
+
+
+if __name__ == "__main__":
+  main()
