@@ -1,0 +1,90 @@
+"""`boxstep eval --run runs/NAME [--checkpoint best|latest|EPOCH] [--episodes N] [--seed S] [--horizon STEPS]
+[--json OUT]`: the checkpointed policy rolled out from G1 validation states; final box position error."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+from pathlib import Path
+
+from boxstep_brax.errors import BoxstepError
+from eval.evaluate import DEFAULT_EPISODES, DEFAULT_SEED, check_settings
+from eval.rollout import DEFAULT_HORIZON
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+  p.add_argument("--run", required=True, help="run directory written by `boxstep train`")
+  p.add_argument("--checkpoint", default="best", help="best (lowest validation loss; default), latest, or an "
+                 "epoch number")
+  p.add_argument("--episodes", type=int, default=DEFAULT_EPISODES,
+                 help=f"validation initial states drawn from G1 (default {DEFAULT_EPISODES})")
+  p.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"seed of those states (default {DEFAULT_SEED})")
+  p.add_argument("--horizon", type=int, default=DEFAULT_HORIZON,
+                 help=f"control steps per episode (default {DEFAULT_HORIZON}, i.e. 15 s at 50 Hz)")
+  p.add_argument("--json", metavar="OUT", help="write every number to this JSON file")
+
+
+def check_json_target(path: str | os.PathLike) -> Path:
+  """Refuses a --json path that cannot be written, before the (slow) rollout."""
+  path = Path(path)
+  if path.is_dir():
+    raise BoxstepError(f"--json {path}: is a directory")
+  parent = path.parent if str(path.parent) else Path(".")
+  if not parent.is_dir():
+    raise BoxstepError(f"--json {path}: no such directory {parent}")
+  try:  # permission bits say little (root ignores them): try a file that vanishes on close
+    with tempfile.TemporaryFile(dir=parent, prefix=".boxstep-probe-"):
+      pass
+  except OSError as e:
+    raise BoxstepError(f"--json {path}: cannot write in {parent} ({e.strerror})") from None
+  if path.exists() and not os.access(path, os.W_OK):
+    raise BoxstepError(f"--json {path}: file is not writable")
+  return path
+
+
+def write_json(path: Path, data: dict) -> None:
+  tmp = path.with_name(f".{path.name}.tmp")
+  tmp.write_text(json.dumps(data, indent=2) + "\n")
+  os.replace(tmp, path)
+
+
+def format_report(r: dict) -> str:
+  lines = [
+      f"run {r['run']} ({r['mode']}), checkpoint {r['checkpoint']} = epoch {r['checkpoint_epoch']}",
+      f"{r['episodes']} episodes from G1 (seed {r['seed']}), {r['horizon_steps']} control steps "
+      f"({r['horizon_s']:g} s) each",
+      f"  final box position error to the goal [m]: mean {r['position_error_mean']:.4f}, "
+      f"std {r['position_error_std']:.4f}, median {r['position_error_median']:.4f}, "
+      f"min {r['position_error_min']:.4f}, max {r['position_error_max']:.4f}",
+      f"  success rate (error < {r['success_threshold']:g} m): {100 * r['success_rate']:.1f} %",
+      f"  final box angle off the nearest resting orientation [rad]: mean {r['final_theta_off_resting_mean']:.4f}",
+  ]
+  if r["nonfinite_episodes"]:
+    lines.append(f"  {r['nonfinite_episodes']} episodes ended in a non-finite state")
+  return "\n".join(lines)
+
+
+def quiet_orbax() -> None:
+  """Orbax logs a warning per read-only restore through absl; the report is the output here."""
+  import logging
+  logging.getLogger("absl").setLevel(logging.ERROR)
+
+
+def run(args) -> int:
+  quiet_orbax()
+  check_settings(args.episodes, args.seed, args.horizon)
+  json_path = check_json_target(args.json) if args.json else None
+  if not Path(args.run).is_dir():
+    raise BoxstepError(f"--run {args.run}: no such run directory")
+
+  from eval.evaluate import evaluate_run
+
+  print(f"evaluating {args.run} ({args.checkpoint}) on {args.episodes} episodes ...", flush=True)
+  result = evaluate_run(args.run, args.checkpoint, args.episodes, args.seed, args.horizon)
+  print(format_report(result))
+  if json_path is not None:
+    write_json(json_path, result)
+    print(f"json: {json_path}")
+  return 0

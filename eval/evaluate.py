@@ -1,0 +1,73 @@
+"""Evaluating a trained run: restore its policy, roll it out from fixed G1 validation states, measure."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from boxstep_brax.errors import BoxstepError
+from boxstep_brax.plan import Plan
+from boxstep_brax.sampler import sample_states, sampling_regions
+from eval.rollout import DEFAULT_HORIZON, compiled_rollout, final_metrics
+
+DEFAULT_EPISODES = 32
+DEFAULT_SEED = 0
+
+
+def _is_int(v) -> bool:
+  return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
+
+def check_settings(episodes: int, seed: int, horizon: int) -> None:
+  """Refuses bad evaluation settings before any file is read or anything compiled."""
+  if not _is_int(episodes) or episodes < 1:
+    raise BoxstepError(f"--episodes must be an integer >= 1, got {episodes!r}")
+  if not _is_int(seed) or seed < 0:
+    raise BoxstepError(f"--seed must be a non-negative integer, got {seed!r}")
+  if not _is_int(horizon) or horizon < 1:
+    raise BoxstepError(f"--horizon must be an integer >= 1 (control steps), got {horizon!r}")
+
+
+def validation_states(plan: Plan, episodes: int, seed: int):
+  """Algorithm 1 states from G1 only (paper 5.1: validation starts on the floor before the step)."""
+  return sample_states(jax.random.PRNGKey(seed), sampling_regions(plan), plan.task, "G1", int(episodes))
+
+
+def evaluate_policy(params, normalizer, config, plan: Plan, episodes: int = DEFAULT_EPISODES,
+                    seed: int = DEFAULT_SEED, horizon: int = DEFAULT_HORIZON):
+  """(metrics dict, initial states (E, 12), trajectory (E, horizon, 12)) of a policy from G1 states."""
+  check_settings(episodes, seed, horizon)
+  with jax.enable_x64(config.float64):
+    x0 = validation_states(plan, episodes, seed)
+    fn = compiled_rollout(plan.task, config.solver_iterations, config.float64, horizon)
+    t0 = time.perf_counter()
+    traj = np.asarray(jax.block_until_ready(fn(params, normalizer, x0)))
+    seconds = time.perf_counter() - t0
+  metrics = final_metrics(traj[:, -1], plan.task)
+  metrics.update(horizon_steps=horizon, horizon_s=horizon * plan.task.control_dt, seed=seed,
+                 rollout_wall_s_incl_compile=round(seconds, 3))
+  return metrics, np.asarray(x0), traj
+
+
+def evaluate_run(run_dir: str | Path, checkpoint: str | int = "best", episodes: int = DEFAULT_EPISODES,
+                 seed: int = DEFAULT_SEED, horizon: int = DEFAULT_HORIZON) -> dict:
+  """Everything `boxstep eval` reports for one run's checkpoint, as a JSON-able dict."""
+  from train.checkpoints import load_policy
+
+  check_settings(episodes, seed, horizon)
+  params, normalizer, config, plan, epoch = load_policy(run_dir, checkpoint)
+  metrics, x0, _ = evaluate_policy(params, normalizer, config, plan, episodes, seed, horizon)
+  return {"run": str(run_dir), "checkpoint": str(checkpoint), "checkpoint_epoch": epoch, "mode": config.mode,
+          "float64": config.float64, "solver_iterations": config.solver_iterations, "hardware": hardware(),
+          "initial_states": x0.tolist(), **metrics}
+
+
+def hardware() -> str:
+  """The devices the numbers came from, e.g. 'cpu: TFRT_CPU_0 (2 cores)'."""
+  import os
+  devices = jax.devices()
+  kinds = sorted({f"{d.platform}: {d.device_kind}" for d in devices})
+  return f"{', '.join(kinds)} x{len(devices)}, {os.cpu_count()} CPU cores, jax {jax.__version__}"

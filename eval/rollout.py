@@ -1,0 +1,90 @@
+"""Policy rollouts in the MJX env and the final-state metrics of Table 3.
+
+`policy_rollout` is a pure function of (params, normalizer, initial states): one `lax.scan` over control
+steps, vmapped over episodes. `compiled_rollout` jits it once per (task, solver iterations, precision,
+horizon), with the parameters as arguments, so the guided and the unguided policy share one compile. The
+whole trajectory comes back (E × T × 12 numbers, a few MB at most): the figures and the video read it, and
+one compiled function serves the metrics and the pictures.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jp
+import numpy as np
+
+from boxstep_brax.env import BoxStepEnv
+from boxstep_brax.task import TaskSpec
+from train import networks
+
+# 15 s at 50 Hz: the plan takes ~12 s to bring the box to the goal, and a guided policy follows the plan's
+# pace (its target advances with time), so a 10 s horizon would cut it short; 3 s more let the box settle.
+DEFAULT_HORIZON = 750
+
+
+@functools.lru_cache(maxsize=None)
+def make_env(task: TaskSpec, solver_iterations: int, float64: bool) -> BoxStepEnv:
+  """The bare env (no reward wrapper: evaluation only reads the state)."""
+  with jax.enable_x64(float64):
+    return BoxStepEnv(task, solver_iterations=solver_iterations, float64=float64)
+
+
+def policy_rollout(env: BoxStepEnv, params, normalizer, states, horizon: int):
+  """Rolls the Table 2 policy out from initial states (E, 12) for `horizon` control steps.
+
+  Returns the trajectory (E, horizon, 12): the state after each control step (the last is the final state).
+  """
+  policy = networks.make_policy(params, normalizer)
+
+  def one(x0):
+    def body(state, _):
+      state = env.step(state, policy(state.obs))
+      return state, state.obs
+
+    _, traj = jax.lax.scan(body, env.reset_to(x0), None, length=horizon)
+    return traj
+
+  return jax.vmap(one)(states)
+
+
+@functools.lru_cache(maxsize=None)
+def compiled_rollout(task: TaskSpec, solver_iterations: int, float64: bool, horizon: int):
+  """`policy_rollout` jitted for one env and horizon: (params, normalizer, states) -> trajectory.
+
+  Call it inside `jax.enable_x64(float64)`.
+  """
+  env = make_env(task, solver_iterations, float64)
+  return jax.jit(lambda params, normalizer, states: policy_rollout(env, params, normalizer, states, horizon))
+
+
+def final_metrics(final_states, task: TaskSpec) -> dict:
+  """Table 3's metric and what goes with it, from final 12-dim states (E, 12).
+
+  position error: ‖(x_o, z_o) − goal‖ in metres (the goal's θ is free, paper 5.1); success: error below
+  the task's goal threshold; orientation: final θ_o in radians, and its distance to the nearest resting
+  orientation (a multiple of π/2: the box is a square).
+  """
+  s = np.asarray(final_states, dtype=float)
+  error = np.linalg.norm(s[:, :2] - np.asarray(task.goal_pose[:2]), axis=1)
+  theta = s[:, 2]
+  off_rest = np.abs((theta + np.pi / 4) % (np.pi / 2) - np.pi / 4)
+  finite = np.isfinite(error)
+  return {
+      "episodes": int(len(s)),
+      "position_error_mean": float(np.mean(error)),
+      "position_error_std": float(np.std(error)),
+      "position_error_median": float(np.median(error)),
+      "position_error_min": float(np.min(error)),
+      "position_error_max": float(np.max(error)),
+      "position_error": [float(e) for e in error],
+      "success_threshold": float(task.goal_threshold),
+      "success_rate": float(np.mean(error < task.goal_threshold)),
+      "nonfinite_episodes": int(np.sum(~finite)),
+      "final_theta": [float(v) for v in theta],
+      "final_theta_off_resting": [float(v) for v in off_rest],
+      "final_theta_off_resting_mean": float(np.mean(off_rest)),
+      "final_box_pose": [[float(v) for v in row[:3]] for row in s],
+      "final_finger_pose": [[float(v) for v in row[3:6]] for row in s],
+  }

@@ -1,0 +1,61 @@
+"""The presets of `boxstep reproduce --scale`: data, printed and saved with the results.
+
+Each scale holds TrainConfig overrides (applied to both modes; `mode` and `seed` are set per run) and the
+evaluation settings. Seeds default to `seeds`; `--seeds K` replaces it.
+
+- test:  a smoke test of the whole pipeline for CI (2 CPU cores, a few minutes, almost all of it compiles).
+         One Newton iteration per simulator step instead of 6: it compiles faster, and the physics of sliding
+         contact is off at K = 1 (see README, "Physics that is right and differentiable") — its numbers say
+         nothing about the method.
+- quick: CPU-sized (~10-15 min here): small batches and a few hundred epochs; a first look at the gap.
+- paper: GPU-sized: the batch and epochs of a real run, three seeds (Table 3's mean ± std over seeds).
+"""
+
+from __future__ import annotations
+
+import copy
+
+from boxstep_brax.errors import BoxstepError
+
+SCALES: dict[str, dict] = {
+    "test": {
+        "train": {"batch_size": 4, "horizon": 4, "epochs": 4, "validation_size": 4, "validation_every": 2,
+                  "checkpoint_every": 2, "solver_iterations": 1},
+        "seeds": 1,
+        "eval": {"episodes": 2, "horizon": 20, "seed": 0},
+        "baseline": {"settle_steps": 10},
+        "plan_seed": 0,
+        "video": {"every": 2, "width": 320, "height": 180, "fps": 25},
+    },
+    "quick": {
+        "train": {"batch_size": 32, "horizon": 32, "epochs": 150, "validation_size": 16, "validation_every": 10,
+                  "checkpoint_every": 25},
+        "seeds": 1,
+        "eval": {"episodes": 16, "horizon": 750, "seed": 0},
+        "baseline": {"settle_steps": 150},
+        "plan_seed": 0,
+        "video": {"every": 5, "width": 480, "height": 270, "fps": 10},
+    },
+    "paper": {
+        "train": {"batch_size": 1024, "horizon": 64, "epochs": 1500, "validation_size": 128,
+                  "validation_every": 10, "checkpoint_every": 100},
+        "seeds": 3,
+        "eval": {"episodes": 128, "horizon": 750, "seed": 0},
+        "baseline": {"settle_steps": 150},
+        "plan_seed": 0,
+        "video": {"every": 2, "width": 640, "height": 360, "fps": 25},
+    },
+}
+
+
+def get_scale(name: str, seeds: int | None = None) -> dict:
+  """A deep copy of the preset, with `seeds` replaced when given."""
+  if name not in SCALES:
+    raise BoxstepError(f"--scale {name!r}: expected one of {', '.join(SCALES)}")
+  scale = copy.deepcopy(SCALES[name])
+  if seeds is not None:
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+      raise BoxstepError(f"--seeds must be an integer >= 1, got {seeds!r}")
+    scale["seeds"] = seeds
+  scale["name"] = name
+  return scale

@@ -1,0 +1,128 @@
+"""`boxstep eval`: a checkpoint of a tiny CPU run, its JSON against a direct rollout, and bad input.
+
+The run is trained once per module with the `test` scale's settings (one Newton iteration, |B| = N = 4),
+so the trainer's compile is shared with the reproduce test when both run in one session.
+"""
+
+import json
+import shutil
+
+import jax
+import jax.numpy as jp
+import numpy as np
+import pytest
+
+from boxstep.cli import main
+from boxstep_brax.env import BoxStepEnv
+from boxstep_brax.sampler import sample_states, sampling_regions
+from eval.scales import SCALES
+
+EPISODES, HORIZON = SCALES["test"]["eval"]["episodes"], SCALES["test"]["eval"]["horizon"]
+
+
+@pytest.fixture(scope="module")
+def plan():
+  from planners.cmgmp import plan_motion
+  return plan_motion(seed=0).plan
+
+
+@pytest.fixture(scope="module")
+def run_dir(plan, tmp_path_factory):
+  from train.config import TrainConfig
+  from train.trainer import train
+  config = TrainConfig(**dict(SCALES["test"]["train"], epochs=3), mode="guided", seed=0)
+  path = tmp_path_factory.mktemp("eval") / "run"
+  train(plan=plan, config=config, checkpoint_dir=path)
+  return path
+
+
+def one_line_error(capsys, *words):
+  err = capsys.readouterr().err.strip().splitlines()
+  assert len(err) == 1, err
+  for w in words:
+    assert w in err[0], err[0]
+  return err[0]
+
+
+def direct_final_errors(run_dir, which, episodes, horizon, seed=0):
+  """The same evaluation written out by hand: a Python loop of jitted env steps."""
+  from train.checkpoints import load_policy
+  from train.networks import make_policy
+  params, normalizer, config, plan, _ = load_policy(run_dir, which)
+  with jax.enable_x64(config.float64):
+    env = BoxStepEnv(plan.task, solver_iterations=config.solver_iterations, float64=config.float64)
+    x0 = sample_states(jax.random.PRNGKey(seed), sampling_regions(plan), plan.task, "G1", episodes)
+    policy = make_policy(params, normalizer)
+    step = jax.jit(jax.vmap(lambda s: env.step(s, policy(s.obs))))
+    state = jax.jit(jax.vmap(env.reset_to))(x0)
+    for _ in range(horizon):
+      state = step(state)
+    final = np.asarray(state.obs)
+  return np.linalg.norm(final[:, :2] - np.asarray(plan.task.goal_pose[:2]), axis=1), final
+
+
+def test_eval_writes_every_field_and_matches_a_direct_rollout(run_dir, tmp_path, capsys):
+  out = tmp_path / "eval.json"
+  rc = main(["eval", "--run", str(run_dir), "--checkpoint", "latest", "--episodes", str(EPISODES),
+             "--horizon", str(HORIZON), "--json", str(out)])
+  assert rc == 0
+  printed = capsys.readouterr().out
+  assert "final box position error" in printed and "success rate" in printed and str(out) in printed
+  r = json.loads(out.read_text())
+  for key in ("run", "checkpoint", "checkpoint_epoch", "mode", "hardware", "episodes", "horizon_steps",
+              "horizon_s", "seed", "position_error_mean", "position_error_std", "position_error_median",
+              "position_error", "success_rate", "success_threshold", "final_theta", "final_theta_off_resting",
+              "final_box_pose", "initial_states"):
+    assert key in r, key
+  assert r["episodes"] == EPISODES == len(r["position_error"]) == len(r["final_theta"])
+  assert r["checkpoint_epoch"] == 2 and r["mode"] == "guided"
+  errors, final = direct_final_errors(run_dir, "latest", EPISODES, HORIZON)
+  np.testing.assert_allclose(r["position_error"], errors, rtol=1e-9, atol=1e-9)
+  np.testing.assert_allclose(r["final_box_pose"], final[:, :3], rtol=1e-9, atol=1e-9)
+  assert r["position_error_mean"] == pytest.approx(errors.mean(), abs=1e-9)
+  assert r["position_error_std"] == pytest.approx(errors.std(), abs=1e-9)
+  assert r["position_error_median"] == pytest.approx(np.median(errors), abs=1e-9)
+  assert r["success_rate"] == pytest.approx(np.mean(errors < 0.05))
+  np.testing.assert_allclose(r["final_theta"], final[:, 2], atol=1e-9)
+
+
+def test_eval_refuses_a_missing_run(tmp_path, capsys):
+  assert main(["eval", "--run", str(tmp_path / "nope")]) == 2
+  one_line_error(capsys, "nope")
+
+
+def test_eval_refuses_zero_episodes(run_dir, capsys):
+  assert main(["eval", "--run", str(run_dir), "--episodes", "0"]) == 2
+  one_line_error(capsys, "--episodes")
+
+
+def test_eval_refuses_an_unwritable_json(run_dir, tmp_path, capsys):
+  assert main(["eval", "--run", str(run_dir), "--json", str(tmp_path / "no" / "such" / "dir.json")]) == 2
+  one_line_error(capsys, "--json")
+  assert main(["eval", "--run", str(run_dir), "--json", str(tmp_path)]) == 2
+  one_line_error(capsys, "--json", "directory")
+
+
+def test_eval_refuses_a_run_without_checkpoints(run_dir, tmp_path, capsys):
+  empty = tmp_path / "empty_run"
+  empty.mkdir()
+  for name in ("config.json", "plan.npz"):
+    shutil.copy(run_dir / name, empty / name)
+  assert main(["eval", "--run", str(empty)]) == 2
+  one_line_error(capsys, "no checkpoints")
+  assert main(["eval", "--run", str(run_dir), "--checkpoint", "999"]) == 2
+  one_line_error(capsys, "999")
+
+
+def test_eval_refuses_a_checkpoint_of_another_network(run_dir, plan, tmp_path, capsys):
+  from train.checkpoints import RunDirectory
+  from train.config import TrainConfig
+  config = TrainConfig.validated(json.loads((run_dir / "config.json").read_text()))
+  other = tmp_path / "other_net"
+  run = RunDirectory(other, config, plan)
+  wide = {"params": {"hidden_0": {"kernel": jp.zeros((12, 64)), "bias": jp.zeros(64)},
+                     "output": {"kernel": jp.zeros((64, 3)), "bias": jp.zeros(3)}}}
+  run.save_latest(0, {"params": wide})
+  run.close()
+  assert main(["eval", "--run", str(other), "--checkpoint", "latest"]) == 2
+  one_line_error(capsys, "another network")
