@@ -108,14 +108,19 @@ def test_run_writes_every_output(tiny_run):
 
 
 def test_training_lowers_the_guided_loss(tiny_run, plan):
+  # The objective on the batches of the run's epochs (drawn again from the same keys, the DAgger ones with
+  # the initial policy), before and after training. Over N = 4 steps most of eq. (1) is the goal distance,
+  # which 0.08 s of pushing barely changes, so the drop is small (about 1 %) but it must be there.
   out, config, params, metrics = tiny_run
   with jax.enable_x64(config.float64):
     trainer = get_trainer(plan, config)
     initial = trainer.init_state()
-    trained = initial.replace(params=params["policy"])
-    before = float(trainer.validation_loss(initial))
-    after = float(trainer.validation_loss(trained))
-  assert np.isfinite(before) and after < before
+    batches = [trainer.draw_batch(jax.random.fold_in(trainer.epoch_key, e), initial)[0]
+               for e in range(config.epochs)]
+    loss = jax.jit(lambda p, s: trainer._batch_loss(p, initial.normalizer, s)[0])
+    before = np.mean([float(loss(initial.params, b)) for b in batches])
+    after = np.mean([float(loss(params["policy"], b)) for b in batches])
+  assert np.isfinite(before) and after < before - 1e-3, (before, after)
   assert not any(r["skipped"] for r in metrics["history"])
 
 

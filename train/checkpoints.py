@@ -39,7 +39,7 @@ def _manager(path: Path, keep: int, best: bool) -> ocp.CheckpointManager:
 
 
 def _tree(state, epoch: int) -> dict[str, Any]:
-  return {"state": state, "epoch": np.int64(epoch)}
+  return {"state": state, "epoch": np.asarray(epoch, dtype=np.int64)}
 
 
 class RunDirectory:
