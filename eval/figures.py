@@ -1,0 +1,170 @@
+"""Figures 2-4 and the video, from final states, loss histories and one trajectory (matplotlib Agg).
+
+Colours follow the paper: start red wireframe, goal green wireframe, guided orange, unguided blue, CMGMP
+position control cyan. The finger is left out of Figs. 2 and 4, as in the paper ("removed for clarity").
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from boxstep_brax.render import RenderUnavailable, draw_task, render_frames, square_outline
+from boxstep_brax.task import TaskSpec
+
+GUIDED, UNGUIDED, TRACKING = "tab:orange", "tab:blue", "cyan"
+PAPER_WINDOW = 25  # Fig. 3's averaging window
+
+
+def _pyplot():
+  import matplotlib
+  matplotlib.use("Agg")
+  import matplotlib.pyplot as plt
+  return plt
+
+
+def _zoom(ax, task: TaskSpec, poses: np.ndarray) -> None:
+  """Keep the task's workspace, but never hide a box that ended outside it."""
+  x0, x1, _ = task.workspace
+  finite = poses[np.all(np.isfinite(poses), axis=1)] if len(poses) else poses
+  if len(finite):
+    x0 = min(x0, finite[:, 0].min() - 2 * task.box_half)
+    x1 = max(x1, finite[:, 0].max() + 2 * task.box_half)
+  ax.set_xlim(x0, x1)
+
+
+def figure2(path: str | Path, task: TaskSpec, guided: np.ndarray, unguided: np.ndarray,
+            tracking: np.ndarray | None = None, tracking_no_relocation: np.ndarray | None = None) -> Path:
+  """Final box poses (x, z, θ) of guided (orange) and unguided (blue) episodes over the step; the tracking
+  baseline with relocation in cyan (without relocation: cyan outline)."""
+  from matplotlib.lines import Line2D
+  from matplotlib.patches import Patch
+
+  plt = _pyplot()
+  fig, ax = plt.subplots(figsize=(10, 3.4))
+  guided, unguided = np.atleast_2d(guided), np.atleast_2d(unguided)
+  draw_task(ax, task, [p for p in unguided if np.all(np.isfinite(p))], box_color=UNGUIDED, alpha=0.35)
+  draw_task(ax, task, [p for p in guided if np.all(np.isfinite(p))], box_color=GUIDED, alpha=0.35,
+            start_goal=False)
+  handles = [Line2D([], [], color="red", ls="--", label="start"), Line2D([], [], color="green", ls="--",
+             label="goal"), Patch(color=GUIDED, alpha=0.6, label=f"guided ({len(guided)} episodes)"),
+             Patch(color=UNGUIDED, alpha=0.6, label=f"unguided ({len(unguided)} episodes)")]
+  if tracking is not None:
+    draw_task(ax, task, [tracking], box_color=TRACKING, alpha=0.8, start_goal=False)
+    handles.append(Patch(color=TRACKING, label="CMGMP tracking, EE relocation"))
+  if tracking_no_relocation is not None:
+    o = square_outline(tracking_no_relocation, task.box_half)
+    ax.plot(o[:, 0], o[:, 1], color=TRACKING, lw=2)
+    handles.append(Line2D([], [], color=TRACKING, lw=2, label="CMGMP tracking, no relocation"))
+  _zoom(ax, task, np.concatenate([guided[:, :3], unguided[:, :3]]))
+  ax.legend(handles=handles, loc="upper left", fontsize=8, ncol=2)
+  ax.set_title("Fig. 2: final box positions")
+  return _save(fig, path)
+
+
+def smoothing_window(n_points: int, window: int = PAPER_WINDOW) -> int:
+  """The paper's window of 25, shrunk for short curves so a few points still leave a curve (≤ n/4)."""
+  return max(1, min(window, n_points // 4))
+
+
+def smooth(values: Sequence[float], window: int) -> np.ndarray:
+  """Trailing moving average (the first points average what there is so far)."""
+  v = np.asarray(values, dtype=float)
+  c = np.cumsum(np.insert(v, 0, 0.0))
+  idx = np.arange(1, len(v) + 1)
+  lo = np.maximum(0, idx - window)
+  return (c[idx] - c[lo]) / (idx - lo)
+
+
+def figure3(path: str | Path, histories: dict[str, list[list[dict]]]) -> Path:
+  """Training and validation loss per epoch, guided and unguided (one panel each: the two losses weigh
+  different terms of eq. (1), so their scales differ), every seed, smoothed."""
+  plt = _pyplot()
+  modes = [m for m in ("guided", "unguided") if histories.get(m)]
+  fig, axes = plt.subplots(1, len(modes), figsize=(6 * len(modes), 3.6), squeeze=False)
+  for ax, mode in zip(axes[0], modes):
+    color = GUIDED if mode == "guided" else UNGUIDED
+    windows = set()
+    for i, hist in enumerate(histories[mode]):
+      ep = np.array([r["epoch"] for r in hist])
+      loss = np.array([r["loss"] for r in hist], dtype=float)
+      ok = np.isfinite(loss)
+      w = smoothing_window(int(ok.sum()))
+      windows.add(w)
+      ax.plot(ep[ok], smooth(loss[ok], w), color=color, lw=1.2, label="training" if i == 0 else None)
+      val = [(r["epoch"], r["validation_loss"]) for r in hist if "validation_loss" in r]
+      if val:
+        ve, vl = np.array(val, dtype=float).T
+        ok = np.isfinite(vl)
+        wv = smoothing_window(int(ok.sum()))
+        ax.plot(ve[ok], smooth(vl[ok], wv), color="k", ls="--", lw=1.2, label="validation" if i == 0 else None)
+    ax.set_yscale("log")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("loss (−mean reward, eq. 1)")
+    ax.set_title(f"{mode}: {len(histories[mode])} seed(s), moving average over "
+                 f"{'/'.join(str(w) for w in sorted(windows))} epochs")
+    ax.legend(fontsize=8)
+  fig.suptitle("Fig. 3: training and validation losses")
+  return _save(fig, path)
+
+
+def figure4(path: str | Path, task: TaskSpec, trajectory: np.ndarray, snapshots: int = 10) -> Path:
+  """Box outlines at evenly spaced times of one guided rollout (T, 12), darker = later."""
+  plt = _pyplot()
+  fig, ax = plt.subplots(figsize=(10, 3.4))
+  draw_task(ax, task)
+  idx = np.unique(np.linspace(0, len(trajectory) - 1, snapshots).round().astype(int))
+  cmap = plt.get_cmap("Oranges")
+  for j, k in enumerate(idx):
+    o = square_outline(trajectory[k, :3], task.box_half)
+    ax.plot(o[:, 0], o[:, 1], color=cmap(0.35 + 0.65 * j / max(1, len(idx) - 1)), lw=1.5)
+  _zoom(ax, task, trajectory[idx, :3])
+  ax.set_title(f"Fig. 4: one guided rollout, {len(idx)} states over {len(trajectory) - 1} control steps "
+               "(darker = later)")
+  return _save(fig, path)
+
+
+def _save(fig, path) -> Path:
+  path = Path(path)
+  fig.tight_layout()
+  fig.savefig(path, dpi=110)
+  import matplotlib.pyplot as plt
+  plt.close(fig)
+  return path
+
+
+def video_frames(task: TaskSpec, states: np.ndarray, width: int, height: int) -> tuple[list[np.ndarray], str]:
+  """RGB frames of 12-dim states: MuJoCo's renderer, or matplotlib drawings where no OpenGL works."""
+  try:
+    return render_frames(task, states, width=width, height=height), "mujoco"
+  except RenderUnavailable:
+    pass
+  plt = _pyplot()
+  frames = []
+  for s in states:
+    fig, ax = plt.subplots(figsize=(width / 100, height / 100), dpi=100)
+    draw_task(ax, task, [s[:3]], [s[3:6]])
+    fig.tight_layout()
+    fig.canvas.draw()
+    frames.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+    plt.close(fig)
+  return frames, "matplotlib"
+
+
+def write_video(stem: str | Path, frames: list[np.ndarray], fps: int) -> Path:
+  """MP4 through imageio's ffmpeg where installed, else an animated GIF through Pillow."""
+  stem = Path(stem)
+  path = stem.with_suffix(".mp4")
+  try:
+    import imageio.v2 as imageio
+    imageio.mimwrite(path, frames, fps=fps, macro_block_size=1)
+    return path
+  except Exception:  # no imageio, or no ffmpeg behind it: a GIF needs only Pillow
+    path.unlink(missing_ok=True)
+  from PIL import Image
+  path = stem.with_suffix(".gif")
+  images = [Image.fromarray(f) for f in frames]
+  images[0].save(path, save_all=True, append_images=images[1:], duration=max(1, round(1000 / fps)), loop=0)
+  return path

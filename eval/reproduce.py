@@ -1,0 +1,284 @@
+"""`boxstep reproduce [--scale quick|paper|test] [--seeds K] --out results/DIR`: Table 3 and Figures 2-4.
+
+Stages: plan (CMGMP) → train guided and unguided (per seed) → the two tracking baselines → evaluate every
+run from the same G1 validation states → table3.md / table3.json, fig2-4 PNGs, a video, reproduce.json.
+
+  DIR/plan.npz, plan.png          the plan every run trains against
+  DIR/runs/{guided,unguided}_s{K}/ run directories (boxstep eval --run works on them)
+  DIR/eval/*.json                 each run's evaluation (as `boxstep eval --json` writes it)
+  DIR/baselines.json              the tracking baselines
+  DIR/table3.md, table3.json      Table 3 beside the paper's numbers
+  DIR/fig2_final_positions.png, fig3_losses.png, fig4_timelapse.png, guided_rollout.{mp4|gif}
+  DIR/reproduce.json              the command, the scale preset, hardware, wall time per stage
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from boxstep_brax.errors import BoxstepError
+from eval.scales import SCALES, get_scale
+
+# Table 3 of the paper: final position error (m).
+PAPER = {"cmgmp_relocation": 0.0707, "cmgmp_no_relocation": 0.8945, "unguided": 2.5306, "guided": 0.0305}
+COLUMNS = (("cmgmp_relocation", "CMGMP, EE relocation"), ("cmgmp_no_relocation", "CMGMP, no relocation"),
+           ("unguided", "Unguided"), ("guided", "Guided"))
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+  p.add_argument("--scale", default="quick", choices=list(SCALES),
+                 help="preset: test (CI smoke test), quick (CPU, ~15 min), paper (GPU); default quick")
+  p.add_argument("--seeds", type=int, help="training seeds per mode (default: the scale's)")
+  p.add_argument("--out", required=True, help="results directory to create (must not exist or be empty)")
+  p.add_argument("--no-progress", action="store_true", help="no progress bars (a line every 25 epochs)")
+
+
+def check_out(out: Path) -> None:
+  if out.exists() and (not out.is_dir() or any(out.iterdir())):
+    raise BoxstepError(f"--out {out}: already exists and is not empty; choose another directory")
+  try:
+    out.mkdir(parents=True, exist_ok=True)
+    probe = out / ".probe"
+    probe.write_text("")
+    probe.unlink()
+  except OSError as e:
+    raise BoxstepError(f"--out {out}: cannot write there ({e.strerror})") from None
+
+
+class Stages:
+  """Prints each stage as it starts and records its wall time."""
+
+  def __init__(self, total: int):
+    self.total, self.n, self.seconds, self._t0, self._name = total, 0, {}, None, None
+
+  def start(self, name: str, what: str) -> None:
+    self.finish()
+    self.n += 1
+    self._name, self._t0 = name, time.perf_counter()
+    print(f"[{self.n}/{self.total}] {what}", flush=True)
+
+  def finish(self) -> None:
+    if self._name is not None:
+      self.seconds[self._name] = round(time.perf_counter() - self._t0, 2)
+      print(f"      done in {self.seconds[self._name]:.1f} s", flush=True)
+      self._name = None
+
+
+def mean_std(values) -> dict:
+  """Mean and population std (ddof 0: defined for one seed) over seeds, with the per-seed values."""
+  v = np.asarray(values, dtype=float)
+  return {"mean": float(np.mean(v)), "std": float(np.std(v)), "n": int(len(v)), "per_seed": v.tolist()}
+
+
+def table3(results: dict) -> dict:
+  """The four columns: each the mean ± std over seeds of that seed's mean final error, and success rate."""
+  table = {}
+  for key, _ in COLUMNS:
+    rows = results[key]
+    table[key] = {"position_error": mean_std([r["position_error_mean"] for r in rows]),
+                  "success_rate": mean_std([r["success_rate"] for r in rows]),
+                  "episodes_per_seed": rows[0]["episodes"], "paper_position_error": PAPER[key]}
+  return table
+
+
+def table3_markdown(table: dict, scale: dict, hardware: str) -> str:
+  head = "| | " + " | ".join(label for _, label in COLUMNS) + " |"
+  rule = "|---|" + "---|" * len(COLUMNS)
+
+  def row(name, fmt):
+    return f"| {name} | " + " | ".join(fmt(table[k]) for k, _ in COLUMNS) + " |"
+
+  lines = [
+      f"# Table 3: final box position error to the goal (m), scale `{scale['name']}`", "",
+      head, rule,
+      row("this reproduction, mean ± std over seeds",
+          lambda c: f"{c['position_error']['mean']:.4f} ± {c['position_error']['std']:.4f}"),
+      row("paper", lambda c: f"{c['paper_position_error']:.4f}"),
+      row(f"success rate (error < {scale['success_threshold']:g} m), mean ± std",
+          lambda c: f"{100 * c['success_rate']['mean']:.1f} ± {100 * c['success_rate']['std']:.1f} %"),
+      row("seeds × episodes", lambda c: f"{c['position_error']['n']} × {c['episodes_per_seed']}"),
+      "",
+      f"Policies: {scale['eval']['episodes']} episodes per seed from G1 validation states (seed "
+      f"{scale['eval']['seed']}), {scale['eval']['horizon']} control steps each; a seed's number is its mean "
+      "over episodes. Baselines: the plan tracked once from its first state by PD position control of the "
+      "finger (deterministic, so their std over seeds is 0). std is the population std (ddof 0).",
+      f"Hardware: {hardware}.",
+  ]
+  if scale["name"] == "test":
+    lines.append("Scale `test` is a smoke test of the pipeline (4 epochs, 1 Newton iteration): its numbers "
+                 "say nothing about the method.")
+  return "\n".join(lines) + "\n"
+
+
+def _command(args) -> str:
+  parts = ["boxstep", "reproduce", "--scale", args.scale]
+  if args.seeds is not None:
+    parts += ["--seeds", str(args.seeds)]
+  parts += ["--out", str(args.out)]
+  if args.no_progress:
+    parts.append("--no-progress")
+  return shlex.join(parts)
+
+
+def run(args) -> int:
+  scale = get_scale(args.scale, args.seeds)
+  out = Path(args.out)
+  check_out(out)
+  t_all = time.perf_counter()
+  stages = Stages(total=6)
+  from eval.cli import quiet_orbax
+  quiet_orbax()
+
+  import jax
+
+  from eval.evaluate import hardware
+  from train.config import TrainConfig
+
+  configs = {(mode, seed): TrainConfig.create(**scale["train"], mode=mode, seed=seed)
+             for seed in range(scale["seeds"]) for mode in ("guided", "unguided")}
+  hw = hardware()
+  print(f"boxstep reproduce, scale {scale['name']} on {hw}:")
+  print(json.dumps({k: v for k, v in scale.items() if k != "name"}, sort_keys=True))
+  record = {"command": _command(args), "argv": sys.argv, "cwd": os.getcwd(), "scale": scale, "hardware": hw,
+            "devices": [str(d) for d in jax.devices()], "stage_wall_s": stages.seconds, "finished": False}
+  _write_json(out / "reproduce.json", record)
+
+  # 1. The plan.
+  stages.start("plan", f"planning with CMGMP (seed {scale['plan_seed']})")
+  from boxstep_brax.plan import save_plan
+  from planners.cmgmp import plan_motion
+  from planners.draw import draw_plan
+  outcome = plan_motion(seed=scale["plan_seed"])
+  if not outcome.found:
+    raise BoxstepError(f"CMGMP found no plan with seed {scale['plan_seed']} (best {outcome.best_distance():.3f} "
+                       "m from the goal)")
+  plan = outcome.plan
+  save_plan(plan, out / "plan.npz")
+  draw_plan(plan, out / "plan.png")
+  print(f"      {len(plan)} states over {plan.t[-1]:.2f} s, {int(plan.relocation.sum())} relocations -> "
+        f"{out / 'plan.npz'}")
+
+  # 2. Training.
+  stages.start("train", f"training {len(configs)} runs ({scale['seeds']} seed(s) × guided, unguided), "
+               f"|B|={scale['train']['batch_size']}, N={scale['train']['horizon']}, "
+               f"{scale['train']['epochs']} epochs each")
+  histories: dict[str, list] = {"guided": [], "unguided": []}
+  run_dirs = {}
+  for (mode, seed), config in configs.items():
+    run_dirs[mode, seed] = out / "runs" / f"{mode}_s{seed}"
+    histories[mode].append(_train_one(plan, config, run_dirs[mode, seed], args.no_progress))
+
+  # 3. Baselines.
+  stages.start("baselines", "tracking the plan with PD position control, with and without relocation")
+  from eval.baselines import PDGains, run_baselines
+  from eval.rollout import final_metrics
+  physics = {"solver_iterations": configs["guided", 0].solver_iterations, "float64": configs["guided", 0].float64}
+  gains = PDGains()
+  tracks = run_baselines(plan, **physics, settle_steps=scale["baseline"]["settle_steps"], gains=gains)
+  baselines = {}
+  for name, key in (("relocation", "cmgmp_relocation"), ("no_relocation", "cmgmp_no_relocation")):
+    baselines[key] = dict(final_metrics(tracks[name][-1:], plan.task), control_steps=len(tracks[name]))
+    print(f"      {name}: final box position error {baselines[key]['position_error_mean']:.4f} m")
+  _write_json(out / "baselines.json", {"gains": gains.__dict__, **physics, **scale["baseline"], **baselines})
+
+  # 4. Evaluation.
+  stages.start("evaluate", f"evaluating every run's best checkpoint on {scale['eval']['episodes']} G1 episodes "
+               f"of {scale['eval']['horizon']} control steps")
+  from eval.evaluate import evaluate_policy
+  from train.checkpoints import load_policy
+  (out / "eval").mkdir()
+  evals = {"guided": [], "unguided": []}
+  trajectories = {}
+  for (mode, seed), run_dir in run_dirs.items():
+    params, normalizer, config, _, epoch = load_policy(run_dir, "best")
+    metrics, x0, traj = evaluate_policy(params, normalizer, config, plan, **scale["eval"])
+    metrics = {"run": str(run_dir), "checkpoint": "best", "checkpoint_epoch": epoch, "mode": mode,
+               "hardware": hw, **metrics, "initial_states": x0.tolist()}
+    _write_json(out / "eval" / f"{mode}_s{seed}.json", metrics)
+    evals[mode].append(metrics)
+    trajectories[mode, seed] = traj
+    print(f"      {mode} seed {seed} (epoch {epoch}): error {metrics['position_error_mean']:.4f} ± "
+          f"{metrics['position_error_std']:.4f} m over episodes, success {100 * metrics['success_rate']:.0f} %")
+
+  # 5. Table 3.
+  stages.start("table", "Table 3")
+  results = {"cmgmp_relocation": [baselines["cmgmp_relocation"]],
+             "cmgmp_no_relocation": [baselines["cmgmp_no_relocation"]], **evals}
+  table = table3(results)
+  scale_info = dict(scale, success_threshold=plan.task.goal_threshold)
+  markdown = table3_markdown(table, scale_info, hw)
+  (out / "table3.md").write_text(markdown)
+  _write_json(out / "table3.json", {"unit": "m", "metric": "final box position error to the goal",
+                                    "columns": table, "paper": PAPER, "scale": scale["name"], "hardware": hw})
+  print(markdown)
+
+  # 6. Figures and video.
+  stages.start("figures", "Figures 2-4 and the video")
+  from eval import figures
+  final = {m: np.concatenate([trajectories[m, s][:, -1, :3] for s in range(scale["seeds"])]) for m in evals}
+  files = [figures.figure2(out / "fig2_final_positions.png", plan.task, final["guided"], final["unguided"],
+                           tracks["relocation"][-1, :3], tracks["no_relocation"][-1, :3]),
+           figures.figure3(out / "fig3_losses.png", histories)]
+  # Fig. 4 and the video show the guided episode (seed 0) that ended nearest the goal.
+  errors = np.asarray(evals["guided"][0]["position_error"])
+  best = int(np.nanargmin(errors)) if np.isfinite(errors).any() else 0
+  traj = np.concatenate([np.asarray(evals["guided"][0]["initial_states"])[best][None], trajectories["guided", 0][best]])
+  files.append(figures.figure4(out / "fig4_timelapse.png", plan.task, traj))
+  v = scale["video"]
+  frames, renderer = figures.video_frames(plan.task, traj[::v["every"]], v["width"], v["height"])
+  files.append(figures.write_video(out / "guided_rollout", frames, fps=v["fps"]))
+  stages.finish()
+
+  record.update(finished=True, total_wall_s=round(time.perf_counter() - t_all, 2), video_renderer=renderer,
+                video_episode={"seed": 0, "episode": best, "position_error": float(errors[best])},
+                files=sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file() and "runs" not in p.parts))
+  _write_json(out / "reproduce.json", record)
+  print("outputs:")
+  for f in ["table3.md", "table3.json", *[p.name for p in files], "reproduce.json"]:
+    print(f"  {out / f}")
+  return 0
+
+
+def _train_one(plan, config, run_dir: Path, no_progress: bool) -> list[dict]:
+  from tqdm import tqdm
+
+  from train.trainer import train
+
+  label = f"{config.mode} seed {config.seed}"
+  bar = tqdm(total=config.epochs, desc=f"      {label}", unit="epoch", disable=no_progress, dynamic_ncols=True,
+             file=sys.stderr)
+
+  def progress(epoch, row):
+    bar.update(1)
+    bar.set_postfix_str(f"loss {row['loss']:.3g}", refresh=False)
+    if no_progress and (epoch % 25 == 0 or epoch == config.epochs - 1):
+      val = f", validation {row['validation_loss']:.4g}" if "validation_loss" in row else ""
+      print(f"      {label} epoch {epoch}: loss {row['loss']:.4g}{val}", flush=True)
+
+  try:
+    _, _, metrics = train(plan=plan, config=config, progress_fn=progress, checkpoint_dir=run_dir)
+  finally:
+    bar.close()
+  return metrics["history"]
+
+
+def _write_json(path: Path, data) -> None:
+  tmp = path.with_name(f".{path.name}.tmp")
+  tmp.write_text(json.dumps(data, indent=2, default=_jsonable) + "\n")
+  os.replace(tmp, path)
+
+
+def _jsonable(o):
+  if isinstance(o, (np.floating, np.integer)):
+    return o.item()
+  if isinstance(o, np.ndarray):
+    return o.tolist()
+  return str(o)

@@ -1,0 +1,81 @@
+"""`boxstep reproduce --scale test`: end to end, every promised file; refusals of bad input.
+
+The guided run's trainer compile is shared with tests/test_eval.py's fixture (same config but epochs)
+when both run in one session.
+"""
+
+import json
+
+import pytest
+
+from boxstep.cli import main
+from eval.reproduce import PAPER
+from eval.scales import SCALES, get_scale
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+  out = tmp_path_factory.mktemp("reproduce") / "results"
+  rc = main(["reproduce", "--scale", "test", "--out", str(out), "--no-progress"])
+  assert rc == 0
+  return out
+
+
+def test_reproduce_writes_every_promised_file(results):
+  for name in ("plan.npz", "plan.png", "table3.md", "table3.json", "baselines.json", "reproduce.json",
+               "fig2_final_positions.png", "fig3_losses.png", "fig4_timelapse.png",
+               "eval/guided_s0.json", "eval/unguided_s0.json"):
+    assert (results / name).is_file() and (results / name).stat().st_size > 0, name
+  videos = list(results.glob("guided_rollout.*"))
+  assert len(videos) == 1 and videos[0].suffix in (".mp4", ".gif") and videos[0].stat().st_size > 0
+  for mode in ("guided", "unguided"):
+    assert (results / "runs" / f"{mode}_s0" / "checkpoints" / "latest").is_dir()
+  for png in results.glob("*.png"):
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_table3_has_the_four_columns_beside_the_papers_numbers(results):
+  t = json.loads((results / "table3.json").read_text())
+  assert set(t["columns"]) == set(PAPER)
+  for key, col in t["columns"].items():
+    assert col["paper_position_error"] == PAPER[key]
+    assert set(col["position_error"]) >= {"mean", "std", "n", "per_seed"}
+    assert col["position_error"]["n"] == 1 and 0.0 <= col["success_rate"]["mean"] <= 1.0
+  guided_eval = json.loads((results / "eval" / "guided_s0.json").read_text())
+  assert t["columns"]["guided"]["position_error"]["mean"] == pytest.approx(guided_eval["position_error_mean"])
+  md = (results / "table3.md").read_text()
+  for number in ("0.0707", "0.8945", "2.5306", "0.0305", "EE relocation", "success rate"):
+    assert number in md
+
+
+def test_reproduce_json_records_command_hardware_scale_and_stage_times(results):
+  r = json.loads((results / "reproduce.json").read_text())
+  assert r["finished"] is True
+  assert r["command"].startswith("boxstep reproduce --scale test")
+  assert r["hardware"] and r["devices"]
+  assert r["scale"]["train"] == SCALES["test"]["train"]
+  assert set(r["stage_wall_s"]) == {"plan", "train", "baselines", "evaluate", "table", "figures"}
+  assert all(v >= 0 for v in r["stage_wall_s"].values())
+
+
+def test_reproduce_refuses_a_non_empty_out(tmp_path, capsys):
+  (tmp_path / "something").write_text("x")
+  assert main(["reproduce", "--scale", "test", "--out", str(tmp_path)]) == 2
+  err = capsys.readouterr().err.strip().splitlines()
+  assert len(err) == 1 and "not empty" in err[0]
+
+
+def test_reproduce_refuses_zero_seeds(tmp_path, capsys):
+  assert main(["reproduce", "--scale", "test", "--seeds", "0", "--out", str(tmp_path / "r")]) == 2
+  err = capsys.readouterr().err.strip().splitlines()
+  assert len(err) == 1 and "--seeds" in err[0]
+  assert not (tmp_path / "r").exists()
+
+
+def test_scales_are_data_with_train_and_eval_settings():
+  from train.config import TrainConfig
+  for name in SCALES:
+    s = get_scale(name)
+    TrainConfig.create(**s["train"], mode="guided")  # every override is a valid config key and value
+    assert {"episodes", "horizon", "seed"} <= set(s["eval"]) and s["seeds"] >= 1
+  assert get_scale("paper", seeds=5)["seeds"] == 5 and SCALES["paper"]["seeds"] == 3
