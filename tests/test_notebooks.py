@@ -1,0 +1,116 @@
+"""The walk-through notebooks (notebooks/*.ipynb) run top to bottom without an error, at tiny size.
+
+Each notebook has one cell tagged `parameters` (papermill's convention) holding every size it uses; the test
+replaces that cell's source with tiny values and executes the notebook in a fresh IPython kernel with
+nbclient, from the notebooks folder as a user would. The notebooks run in order and share a temporary plan
+file and run directory, as they do for a user: 02 trains into the run directory that 03 then evaluates.
+The kernel inherits the session's persistent JAX compilation cache (conftest.py), so a compile that another
+test (or an earlier notebook) already did is not repeated.
+
+Executed copies are written next to the temporary files (printed on failure) for a look at their outputs.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+nbformat = pytest.importorskip("nbformat")
+nbclient = pytest.importorskip("nbclient")
+pytest.importorskip("ipykernel")
+
+NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
+
+# name -> (tiny parameters, wall-clock budget in seconds). Budgets are for 2 shared CPU cores; a notebook
+# that needs more is too slow for CI.
+TINY = {
+    "01_plan": ({"ANIMATION_FRAMES": 4}, 90),
+}
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory) -> Path:
+  return tmp_path_factory.mktemp("notebooks")
+
+
+def shared_paths(workdir: Path) -> dict:
+  return {"PLAN_PATH": str(workdir / "plan.npz"), "RUN_DIR": str(workdir / "runs")}
+
+
+def parameters_cell(nb) -> int:
+  tagged = [i for i, c in enumerate(nb.cells) if "parameters" in c.metadata.get("tags", [])]
+  assert len(tagged) == 1, f"expected one cell tagged 'parameters', found {len(tagged)}"
+  return tagged[0]
+
+
+def defined_names(source: str) -> set[str]:
+  import ast
+  return {t.id for node in ast.parse(source).body if isinstance(node, ast.Assign) for t in node.targets
+          if isinstance(t, ast.Name)}
+
+
+def inject(nb, values: dict) -> None:
+  """Sets `values` in the parameters cell, refusing names the notebook does not define there."""
+  i = parameters_cell(nb)
+  known = defined_names(nb.cells[i].source)
+  unknown = sorted(set(values) - known)
+  assert not unknown, f"not parameters of this notebook: {unknown} (it has {sorted(known)})"
+  # The notebook's own values stay for what is not injected; the injected ones come after and win.
+  nb.cells[i].source += "\n# injected by tests/test_notebooks.py\n" + "".join(
+      f"{k} = {v!r}\n" for k, v in values.items())
+
+
+def kernel_env() -> dict:
+  env = dict(os.environ)
+  env.pop("MPLBACKEND", None)  # conftest's Agg would hide every plot; the kernel uses the inline backend
+  env["JAX_ENABLE_X64"] = "1"  # the trainer's float64 default, as the notebooks' setup cell sets it
+  env["PYDEVD_DISABLE_FILE_VALIDATION"] = "1"  # quiets a debugpy warning on frozen modules
+  return env
+
+
+def run_notebook(name: str, workdir: Path) -> tuple[object, float]:
+  values, budget = TINY[name]
+  nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
+  paths = {k: v for k, v in shared_paths(workdir).items() if k in defined_names(nb.cells[parameters_cell(nb)].source)}
+  inject(nb, {**paths, **values})
+  client = nbclient.NotebookClient(nb, timeout=budget, kernel_name="python3",
+                                   resources={"metadata": {"path": str(NOTEBOOKS)}})
+  executed = workdir / f"{name}.executed.ipynb"
+  t0 = time.perf_counter()
+  try:
+    client.execute(env=kernel_env())
+  finally:
+    nbformat.write(nb, executed)
+  seconds = time.perf_counter() - t0
+  errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
+  assert not errors, f"{name}: {errors[0].ename}: {errors[0].evalue} (executed copy: {executed})"
+  assert seconds <= budget, f"{name} took {seconds:.0f} s, over its {budget} s budget (executed copy: {executed})"
+  return nb, seconds
+
+
+def outputs_of(nb, kind: str) -> list:
+  return [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if kind in o.get("data", {})]
+
+
+def test_committed_notebooks_are_stripped_and_parametrised():
+  """Outputs stay out of git (small diffs); every notebook starts with the setup cell and has one
+  parameters cell."""
+  names = sorted(p.stem for p in NOTEBOOKS.glob("*.ipynb"))
+  assert set(TINY) <= set(names)
+  for name in names:
+    nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
+    nbformat.validate(nb)
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    assert all(not c.outputs and c.execution_count is None for c in code), f"{name}: outputs are committed"
+    assert "find_checkout" in code[0].source and "jax.devices()" in code[0].source, f"{name}: no setup cell first"
+    parameters_cell(nb)
+
+
+def test_01_plan(workdir):
+  nb, seconds = run_notebook("01_plan", workdir)
+  assert (workdir / "plan.npz").is_file() and (workdir / "plan.png").is_file()
+  assert len(outputs_of(nb, "image/png")) >= 3  # task picture, plan picture, mode timeline
+  assert any("<script" in o["data"]["text/html"] for o in outputs_of(nb, "text/html"))  # the animation
