@@ -64,8 +64,8 @@ def main(argv: list[str] | None = None) -> int:
       raise
     print(f"boxstep {args.command}: error: {e}", file=sys.stderr)
     return 2
-  except KeyboardInterrupt:
-    print(f"boxstep {args.command}: interrupted", file=sys.stderr)
+  except KeyboardInterrupt as e:
+    print(f"boxstep {args.command}: {e or 'interrupted'}", file=sys.stderr)
     return 130
 
 

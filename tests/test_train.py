@@ -198,3 +198,22 @@ def test_two_host_devices_give_the_first_epoch_loss_of_one(tmp_path):
   assert result["n"] == 2
   one, two = result["losses"]
   assert np.isfinite(one) and two == pytest.approx(one, rel=1e-9)
+
+
+def test_nonfinite_updates_are_skipped_and_stop_the_run(plan, tmp_path, monkeypatch):
+  # A batch of NaN initial states stands in for a contact solve that blew up.
+  import train.trainer as trainer_module
+  real = trainer_module.region_batch
+  monkeypatch.setattr(trainer_module, "region_batch",
+                      lambda *a, **k: (real(*a, **k)[0] * jp.nan, real(*a, **k)[1]))
+  config = TrainConfig(**dict(TINY, dagger_prob=0.0, max_nonfinite_in_a_row=2))
+  out = tmp_path / "nan"
+  rows = []
+  with pytest.raises(BoxstepError, match="2 non-finite losses or gradients in a row"):
+    train(plan=plan, config=config, checkpoint_dir=out, progress_fn=lambda e, r: rows.append(r))
+  assert [r["skipped"] for r in rows] == [True, True] and rows[-1]["skipped_total"] == 2
+  saved, *_ = checkpoints.load_policy(out, "latest")
+  initial = networks.init_policy_params(jax.random.split(jax.random.PRNGKey(config.seed))[0], config.init_scale)
+  for a, b in zip(jax.tree_util.tree_leaves(saved), jax.tree_util.tree_leaves(initial)):
+    assert np.all(np.isfinite(a))
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b))  # never updated with a NaN gradient

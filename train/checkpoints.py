@@ -132,6 +132,7 @@ class RunDirectory:
     self.best.wait_until_finished()
     if self._writer is not None:
       self._writer.close()
+      self._writer = None
 
 
 def restore(manager: ocp.CheckpointManager, step: int, template):

@@ -20,12 +20,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-  from boxstep_brax.plan import load_plan
+  from boxstep_brax.plan import check_plan_task, load_plan
+  from boxstep_brax.task import DEFAULT_TASK
   from train.config import TrainConfig
 
   fields = {"mode": args.mode} if args.mode else {}
   config = TrainConfig.create(args.config, args.set, **fields)
   plan = load_plan(args.plan)
+  check_plan_task(plan, DEFAULT_TASK, where=args.plan)
   out = Path(args.out)
   if not args.resume and out.exists() and any(out.iterdir()):
     raise BoxstepError(f"{out}: already exists; pass --resume to continue it, or choose another --out")

@@ -230,34 +230,44 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after):
   best = run.best_validation_loss() if run is not None else float("inf")
   t_start = time.perf_counter()
   last_epoch = start_epoch - 1
+  skipped_total = 0
   end = config.epochs if stop_after is None else min(config.epochs, start_epoch + stop_after)
-  for epoch in range(start_epoch, end):
-    t0 = time.perf_counter()
-    state, metrics = trainer.epoch_step(state, epoch)
-    row = _host(metrics)
-    dt = time.perf_counter() - t0
-    row.update(epoch=epoch, wall_time=round(time.perf_counter() - t_start, 3),
-               env_steps_per_s=config.batch_size * config.horizon / dt)
-    validate = epoch % config.validation_every == 0 or epoch == config.epochs - 1
-    if validate:
-      row["validation_loss"] = float(trainer.validation_loss(state))
-    history.append(row)
-    last_epoch = epoch
-    if run is not None:
-      run.log(row)
-      if validate and row["validation_loss"] < best:
-        best = row["validation_loss"]
-        run.save_best(epoch, state, best)
-      if (epoch + 1) % config.checkpoint_every == 0 or epoch == config.epochs - 1:
-        run.save_latest(epoch, state)
-    progress_fn(epoch, row)
-    if int(state.nonfinite_in_a_row) >= config.max_nonfinite_in_a_row:
+  try:
+    for epoch in range(start_epoch, end):
+      t0 = time.perf_counter()
+      new_state, metrics = trainer.epoch_step(state, epoch)
+      row = _host(metrics)
+      state, last_epoch = new_state, epoch
+      dt = time.perf_counter() - t0
+      skipped_total += row["skipped"]
+      row.update(epoch=epoch, wall_time=round(time.perf_counter() - t_start, 3),
+                 env_steps_per_s=config.batch_size * config.horizon / dt, skipped_total=skipped_total)
+      validate = epoch % config.validation_every == 0 or epoch == config.epochs - 1
+      if validate:
+        row["validation_loss"] = float(trainer.validation_loss(state))
+      history.append(row)
       if run is not None:
-        run.close()
-      raise BoxstepError(f"train: {config.max_nonfinite_in_a_row} non-finite losses or gradients in a row "
-                         f"at epoch {epoch}; stopped (the last good checkpoint is intact)")
-  if run is not None:
-    run.close()
+        run.log(row)
+        if validate and row["validation_loss"] < best:
+          best = row["validation_loss"]
+          run.save_best(epoch, state, best)
+        if (epoch + 1) % config.checkpoint_every == 0 or epoch == config.epochs - 1:
+          run.save_latest(epoch, state)
+      progress_fn(epoch, row)
+      if int(state.nonfinite_in_a_row) >= config.max_nonfinite_in_a_row:
+        raise BoxstepError(f"train: {config.max_nonfinite_in_a_row} non-finite losses or gradients in a row "
+                           f"at epoch {epoch}; stopped (parameters were left at their last finite values"
+                           + (f", checkpoints in {run.path / 'checkpoints'} are intact)" if run else ")"))
+  except KeyboardInterrupt:
+    # Ctrl-C: keep what the completed epochs learnt, so that --resume loses nothing.
+    if run is not None and last_epoch >= start_epoch:
+      run.save_latest(last_epoch, state)
+      raise KeyboardInterrupt(f"interrupted after epoch {last_epoch}; checkpoint saved, continue with "
+                              "--resume") from None
+    raise
+  finally:
+    if run is not None:
+      run.close()
   params = {"policy": state.params, "normalizer": state.normalizer if config.normalize_observations else None}
   make = lambda p: networks.make_policy(p["policy"], p["normalizer"])  # noqa: E731
   return make, params, {"history": history, "last_epoch": last_epoch}

@@ -1,0 +1,69 @@
+"""`boxstep train` from the command line: a tiny run, and one clear line for each bad input."""
+
+import dataclasses
+import json
+
+import pytest
+
+from boxstep.cli import main
+from boxstep_brax import DEFAULT_TASK, save_plan
+
+from plans import step_plan
+
+
+@pytest.fixture(scope="module")
+def plan_file(tmp_path_factory):
+  return str(save_plan(step_plan(), tmp_path_factory.mktemp("plans") / "plan.npz"))
+
+
+TINY = ["--set", "batch_size=4", "--set", "horizon=4", "--set", "epochs=5", "--set", "validation_every=2",
+        "--set", "validation_size=4", "--set", "checkpoint_every=2", "--set", "learning_rate=0.01"]
+
+
+def run(capsys, *argv):
+  rc = main(list(argv))
+  return rc, capsys.readouterr()
+
+
+def test_tiny_run_from_the_command_line(capsys, plan_file, tmp_path):
+  out = tmp_path / "run"
+  rc, cap = run(capsys, "train", "--mode", "guided", "--plan", plan_file, "--out", str(out), "--no-progress", *TINY)
+  assert rc == 0, cap.err
+  assert "best validation loss" in cap.out and str(out / "checkpoints") in cap.out
+  assert json.loads((out / "config.json").read_text())["batch_size"] == 4
+
+
+@pytest.mark.parametrize("extra,match", [
+    (["--set", "colour=red"], "unknown config key"),
+    (["--set", "dagger_prob=1.5"], "dagger_prob"),
+    (["--set", "batch_size=-4"], "batch_size"),
+    (["--config", "/nonexistent/config.yaml"], "no such config file"),
+])
+def test_bad_config_gives_one_line(capsys, plan_file, tmp_path, extra, match):
+  rc, cap = run(capsys, "train", "--plan", plan_file, "--out", str(tmp_path / "r"), *extra)
+  assert rc == 2
+  assert match in cap.err and len(cap.err.strip().splitlines()) == 1
+  assert not (tmp_path / "r").exists()
+
+
+def test_plan_for_another_task_is_refused(capsys, tmp_path):
+  other = dataclasses.replace(DEFAULT_TASK, floor_friction=0.3)
+  path = save_plan(step_plan(other), tmp_path / "other.npz")
+  rc, cap = run(capsys, "train", "--plan", str(path), "--out", str(tmp_path / "r"))
+  assert rc == 2 and "another task spec" in cap.err and "floor_friction" in cap.err
+
+
+def test_missing_plan_is_refused(capsys, tmp_path):
+  rc, cap = run(capsys, "train", "--plan", str(tmp_path / "none.npz"), "--out", str(tmp_path / "r"))
+  assert rc == 2 and "no such plan file" in cap.err
+
+
+def test_existing_run_needs_resume_and_resume_needs_a_run(capsys, plan_file, tmp_path):
+  out = tmp_path / "taken"
+  out.mkdir()
+  (out / "notes.txt").write_text("mine")
+  rc, cap = run(capsys, "train", "--plan", plan_file, "--out", str(out))
+  assert rc == 2 and "already exists" in cap.err
+  assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+  rc, cap = run(capsys, "train", "--plan", plan_file, "--out", str(tmp_path / "never"), "--resume")
+  assert rc == 2 and "nothing to resume" in cap.err
