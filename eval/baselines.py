@@ -49,7 +49,9 @@ class PDGains:
   # The target sits this far inside the box along the plan's contact normal. A target exactly at the
   # contact (as planned) asks for no normal force, but the quasi-static plan needs one — most of all when
   # the finger drags the box along the step from its top face by friction; Kp·press_depth is that force.
-  press_depth: float = 0.04  # m (12 N at Kp = 300 N/m; at 0.02 the box stalls at the step edge)
+  # Measured on the plan of seed 0 (K = 6, float64): 0.03-0.06 m give 0.027-0.058 m final error with
+  # relocation and 1.46-1.49 m without; at 0.00-0.02 m both stall at the step edge (1.49-1.98 m).
+  press_depth: float = 0.04  # m, 12 N at Kp = 300 N/m
 
 
 @dataclasses.dataclass(frozen=True)

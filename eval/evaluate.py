@@ -60,13 +60,18 @@ def evaluate_run(run_dir: str | Path, checkpoint: str | int = "best", episodes: 
   check_settings(episodes, seed, horizon)
   params, normalizer, config, plan, epoch = load_policy(run_dir, checkpoint)
   metrics, x0, _ = evaluate_policy(params, normalizer, config, plan, episodes, seed, horizon)
-  return {"run": str(run_dir), "checkpoint": str(checkpoint), "checkpoint_epoch": epoch, "mode": config.mode,
+  return run_report(run_dir, checkpoint, epoch, config, metrics, x0)
+
+
+def run_report(run_dir, checkpoint, epoch: int, config, metrics: dict, initial_states) -> dict:
+  """The JSON-able evaluation of one run's checkpoint (what `boxstep eval --json` writes)."""
+  return {"run": str(run_dir), "checkpoint": str(checkpoint), "checkpoint_epoch": int(epoch), "mode": config.mode,
           "float64": config.float64, "solver_iterations": config.solver_iterations, "hardware": hardware(),
-          "initial_states": x0.tolist(), **metrics}
+          **metrics, "initial_states": np.asarray(initial_states).tolist()}
 
 
 def hardware() -> str:
-  """The devices the numbers came from, e.g. 'cpu: TFRT_CPU_0 (2 cores)'."""
+  """The devices the numbers came from, e.g. 'cpu: cpu x1, 2 CPU cores, jax 0.10.2'."""
   import os
   devices = jax.devices()
   kinds = sorted({f"{d.platform}: {d.device_kind}" for d in devices})

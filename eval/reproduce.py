@@ -192,7 +192,7 @@ def run(args) -> int:
   # 4. Evaluation.
   stages.start("evaluate", f"evaluating every run's best checkpoint on {scale['eval']['episodes']} G1 episodes "
                f"of {scale['eval']['horizon']} control steps")
-  from eval.evaluate import evaluate_policy
+  from eval.evaluate import evaluate_policy, run_report
   from train.checkpoints import load_policy
   (out / "eval").mkdir()
   evals = {"guided": [], "unguided": []}
@@ -200,8 +200,7 @@ def run(args) -> int:
   for (mode, seed), run_dir in run_dirs.items():
     params, normalizer, config, _, epoch = load_policy(run_dir, "best")
     metrics, x0, traj = evaluate_policy(params, normalizer, config, plan, **scale["eval"])
-    metrics = {"run": str(run_dir), "checkpoint": "best", "checkpoint_epoch": epoch, "mode": mode,
-               "hardware": hw, **metrics, "initial_states": x0.tolist()}
+    metrics = run_report(run_dir, "best", epoch, config, metrics, x0)
     _write_json(out / "eval" / f"{mode}_s{seed}.json", metrics)
     evals[mode].append(metrics)
     trajectories[mode, seed] = traj

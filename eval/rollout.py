@@ -74,7 +74,8 @@ def final_metrics(final_states, task: TaskSpec) -> dict:
   return {
       "episodes": int(len(s)),
       "position_error_mean": float(np.mean(error)),
-      "position_error_std": float(np.std(error)),
+      "position_error_std": float(np.std(error)),  # over episodes, ddof 0
+      "std_ddof": 0,
       "position_error_median": float(np.median(error)),
       "position_error_min": float(np.min(error)),
       "position_error_max": float(np.max(error)),
