@@ -217,3 +217,13 @@ def test_nonfinite_updates_are_skipped_and_stop_the_run(plan, tmp_path, monkeypa
   for a, b in zip(jax.tree_util.tree_leaves(saved), jax.tree_util.tree_leaves(initial)):
     assert np.all(np.isfinite(a))
     np.testing.assert_array_equal(np.asarray(a), np.asarray(b))  # never updated with a NaN gradient
+
+
+def test_same_seed_gives_identical_metrics_on_cpu(tiny_run, plan):
+  _, config, params, metrics = tiny_run
+  timing = {"wall_time", "env_steps_per_s"}
+  _, again_params, again = train(plan=plan, config=config)
+  strip = lambda rows: [{k: v for k, v in r.items() if k not in timing} for r in rows]  # noqa: E731
+  assert strip(again["history"]) == strip(metrics["history"])
+  for a, b in zip(jax.tree_util.tree_leaves(again_params["policy"]), jax.tree_util.tree_leaves(params["policy"])):
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

@@ -89,11 +89,13 @@ class RunDirectory:
     return rows[-1]["validation_loss"] if rows else float("inf")
 
   def restore_latest(self, template):
-    """(state, epoch) of the latest checkpoint; the metrics log is cut back to that epoch."""
+    """(state, epoch) of the latest checkpoint, or (template, -1) if the run died before its first one;
+    the metrics log is cut back to that epoch."""
     step = self.latest.latest_step()
     if step is None:
-      raise BoxstepError(f"{self.path}: nothing to resume (no checkpoint saved yet)")
-    state, epoch = restore(self.latest, step, template)
+      state, epoch = template, -1
+    else:
+      state, epoch = restore(self.latest, step, template)
     self._truncate_metrics(epoch)
     return state, epoch
 
@@ -108,7 +110,16 @@ class RunDirectory:
     path = self.path / "metrics.jsonl"
     if not path.is_file():
       return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    rows = []
+    lines = [line for line in path.read_text().splitlines() if line.strip()]
+    for i, line in enumerate(lines):
+      try:
+        rows.append(json.loads(line))
+      except json.JSONDecodeError:
+        if i == len(lines) - 1:  # a line cut short by a crash mid-write
+          break
+        raise BoxstepError(f"{path}: line {i + 1} is not valid JSON") from None
+    return rows
 
   def _truncate_metrics(self, epoch: int) -> None:
     rows = [r for r in self.read_metrics() if r["epoch"] <= epoch]
