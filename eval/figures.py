@@ -86,7 +86,7 @@ def figure3(path: str | Path, histories: dict[str, list[list[dict]]]) -> Path:
   fig, axes = plt.subplots(1, len(modes), figsize=(6 * len(modes), 3.6), squeeze=False)
   for ax, mode in zip(axes[0], modes):
     color = GUIDED if mode == "guided" else UNGUIDED
-    windows = set()
+    windows, val_windows = set(), set()
     for i, hist in enumerate(histories[mode]):
       ep = np.array([r["epoch"] for r in hist])
       loss = np.array([r["loss"] for r in hist], dtype=float)
@@ -99,12 +99,14 @@ def figure3(path: str | Path, histories: dict[str, list[list[dict]]]) -> Path:
         ve, vl = np.array(val, dtype=float).T
         ok = np.isfinite(vl)
         wv = smoothing_window(int(ok.sum()))
+        val_windows.add(wv)
         ax.plot(ve[ok], smooth(vl[ok], wv), color="k", ls="--", lw=1.2, label="validation" if i == 0 else None)
     ax.set_yscale("log")
     ax.set_xlabel("epoch")
     ax.set_ylabel("loss (−mean reward, eq. 1)")
-    ax.set_title(f"{mode}: {len(histories[mode])} seed(s), moving average over "
-                 f"{'/'.join(str(w) for w in sorted(windows))} epochs")
+    ax.set_title(f"{mode}, {len(histories[mode])} seed(s)\nmoving average over "
+                 f"{'/'.join(str(w) for w in sorted(windows))} epochs (training), "
+                 f"{'/'.join(str(w) for w in sorted(val_windows)) or '-'} points (validation)", fontsize=10)
     ax.legend(fontsize=8)
   fig.suptitle("Fig. 3: training and validation losses")
   return _save(fig, path)

@@ -3,11 +3,13 @@
 Each scale holds TrainConfig overrides (applied to both modes; `mode` and `seed` are set per run) and the
 evaluation settings. Seeds default to `seeds`; `--seeds K` replaces it.
 
-- test:  a smoke test of the whole pipeline for CI (2 CPU cores, a few minutes, almost all of it compiles).
+- test:  a smoke test of the whole pipeline for CI: 4.5 min on 2 CPU cores, 3.7 of them the two trainer
+         compiles.
          One Newton iteration per simulator step instead of 6: it compiles faster, and the physics of sliding
          contact is off at K = 1 (see README, "Physics that is right and differentiable") — its numbers say
          nothing about the method.
-- quick: CPU-sized (~10-15 min here): small batches and a few hundred epochs; a first look at the gap.
+- quick: CPU-sized: small batches, 150 epochs; a first look at the gap. Measured on 2 shared cores (load
+         ~7): 19.7 min in all, 18.7 of them training (each mode's trainer compiles for ~2-4 min).
 - paper: GPU-sized: the batch and epochs of a real run, three seeds (Table 3's mean ± std over seeds).
 """
 
