@@ -12,7 +12,6 @@ from __future__ import annotations
 import functools
 
 import jax
-import jax.numpy as jp
 import numpy as np
 
 from boxstep_brax.env import BoxStepEnv
