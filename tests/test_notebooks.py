@@ -28,6 +28,14 @@ NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 # that needs more is too slow for CI.
 TINY = {
     "01_plan": ({"ANIMATION_FRAMES": 4}, 90),
+    # The trainer settings of `boxstep reproduce --scale test` (|B| = 4, N = 4, one Newton iteration): with the
+    # same plan (CMGMP seed 0) the guided trainer is the program tests/test_eval.py compiles, so a CI session
+    # finds it in the persistent cache.
+    "02_train": ({"BATCH_SIZE": 4, "HORIZON": 4, "EPOCHS": 3, "VALIDATION_SIZE": 4, "VALIDATION_EVERY": 2,
+                  "CHECKPOINT_EVERY": 2, "SOLVER_ITERATIONS": 1, "PLOT_EVERY": 1, "ROLLOUT_STEPS": 20}, 600),
+    # The evaluation settings of the test scale (2 episodes of 20 steps), as tests/test_eval.py uses them.
+    "03_evaluate": ({"FALLBACK_SCALE": "test", "EPISODES": 2, "HORIZON": 20, "SETTLE_STEPS": 10, "VIDEO_EVERY": 2,
+                     "VIDEO_SIZE": (320, 180), "VIDEO_FPS": 25}, 300),
 }
 
 
@@ -114,3 +122,24 @@ def test_01_plan(workdir):
   assert (workdir / "plan.npz").is_file() and (workdir / "plan.png").is_file()
   assert len(outputs_of(nb, "image/png")) >= 3  # task picture, plan picture, mode timeline
   assert any("<script" in o["data"]["text/html"] for o in outputs_of(nb, "text/html"))  # the animation
+
+
+def test_02_train(workdir):
+  nb, seconds = run_notebook("02_train", workdir)
+  for mode in ("guided", "unguided"):
+    run_dir = workdir / "runs" / mode
+    assert (run_dir / "config.json").is_file() and (run_dir / "checkpoints" / "latest").is_dir(), mode
+    assert len((run_dir / "metrics.jsonl").read_text().splitlines()) == TINY["02_train"][0]["EPOCHS"], mode
+  assert len(outputs_of(nb, "image/png")) >= 4  # samples, losses (the live plot, last drawn), terms, trimming
+
+
+def test_03_evaluate(workdir):
+  """Evaluates the runs notebook 02 trained (or, run alone, trains a pair at the test scale first)."""
+  nb, seconds = run_notebook("03_evaluate", workdir)
+  text = "".join(o["data"]["text/markdown"] for o in outputs_of(nb, "text/markdown"))
+  assert "Table 3" in text and "0.0305" in text  # the paper's guided number beside ours
+  figures = workdir / "runs" / "figures"
+  for name in ("fig2_final_positions.png", "fig3_losses.png", "fig4_timelapse.png"):
+    assert (figures / name).is_file(), name
+  assert len(outputs_of(nb, "image/png")) >= 3
+  assert outputs_of(nb, "image/gif") or outputs_of(nb, "text/html")  # the video, GIF or <video>
