@@ -34,7 +34,7 @@
       <joint name="finger_z" type="slide" axis="0 0 1"/>
       <joint name="finger_theta" type="hinge" axis="0 1 0" armature="0.001"
              damping="0.01"/>
-      <geom name="finger" type="sphere" size="0.05" mass="0.5" material="finger"/>
+      <geom name="finger" type="sphere" size="0.05" mass="0.2" material="finger"/>
     </body>
   </worldbody>
   <contact>
