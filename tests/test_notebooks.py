@@ -79,14 +79,15 @@ def kernel_env() -> dict:
   return env
 
 
-def run_notebook(name: str, workdir: Path) -> tuple[object, float]:
+def run_notebook(name: str, workdir: Path, label: str | None = None) -> tuple[object, float]:
   values, budget = TINY[name]
   nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
   paths = {k: v for k, v in shared_paths(workdir).items() if k in defined_names(nb.cells[parameters_cell(nb)].source)}
   inject(nb, {**paths, **values})
+  label = label or name
   client = nbclient.NotebookClient(nb, timeout=budget, kernel_name="python3",
                                    resources={"metadata": {"path": str(NOTEBOOKS)}})
-  executed = workdir / f"{name}.executed.ipynb"
+  executed = workdir / f"{label}.executed.ipynb"
   t0 = time.perf_counter()
   try:
     client.execute(env=kernel_env())
@@ -96,6 +97,7 @@ def run_notebook(name: str, workdir: Path) -> tuple[object, float]:
   errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
   assert not errors, f"{name}: {errors[0].ename}: {errors[0].evalue} (executed copy: {executed})"
   assert seconds <= budget, f"{name} took {seconds:.0f} s, over its {budget} s budget (executed copy: {executed})"
+  print(f"{label}: {seconds:.0f} s")
   return nb, seconds
 
 
@@ -143,3 +145,13 @@ def test_03_evaluate(workdir):
     assert (figures / name).is_file(), name
   assert len(outputs_of(nb, "image/png")) >= 3
   assert outputs_of(nb, "image/gif") or outputs_of(nb, "text/html")  # the video, GIF or <video>
+
+
+def test_03_evaluate_runs_alone(tmp_path):
+  """Without a plan or runs, notebook 03 plans, trains a pair at the test scale and evaluates it. The test
+  scale's trainer settings are those of 02's tiny run above, so its compiles come from the cache."""
+  nb, seconds = run_notebook("03_evaluate", tmp_path, label="03_evaluate_alone")
+  assert (tmp_path / "plan.npz").is_file()
+  for mode in ("guided", "unguided"):
+    assert (tmp_path / "runs" / mode / "checkpoints" / "latest").is_dir(), mode
+  assert (tmp_path / "runs" / "figures" / "fig4_timelapse.png").is_file()
