@@ -6,10 +6,10 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import tempfile
 from pathlib import Path
 
 from boxstep_brax.errors import BoxstepError
+from boxstep_brax.paths import check_output_file
 from eval.evaluate import DEFAULT_EPISODES, DEFAULT_SEED, check_settings
 from eval.rollout import DEFAULT_HORIZON
 
@@ -28,20 +28,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def check_json_target(path: str | os.PathLike) -> Path:
   """Refuses a --json path that cannot be written, before the (slow) rollout."""
-  path = Path(path)
-  if path.is_dir():
-    raise BoxstepError(f"--json {path}: is a directory")
-  parent = path.parent if str(path.parent) else Path(".")
-  if not parent.is_dir():
-    raise BoxstepError(f"--json {path}: no such directory {parent}")
-  try:  # permission bits say little (root ignores them): try a file that vanishes on close
-    with tempfile.TemporaryFile(dir=parent, prefix=".boxstep-probe-"):
-      pass
-  except OSError as e:
-    raise BoxstepError(f"--json {path}: cannot write in {parent} ({e.strerror})") from None
-  if path.exists() and not os.access(path, os.W_OK):
-    raise BoxstepError(f"--json {path}: file is not writable")
-  return path
+  return check_output_file(path, "--json")
 
 
 def write_json(path: Path, data: dict) -> None:

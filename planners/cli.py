@@ -8,12 +8,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 from boxstep_brax.errors import BoxstepError
+from boxstep_brax.paths import check_output_file
 
 DEFAULT_OUT = "plans/box_step.npz"
 
@@ -53,24 +52,7 @@ def _load_task(path: str | None):
 
 def _writable_target(path: Path, force: bool) -> None:
   """Refuses an output path that exists (without --force) or cannot be written, before any work."""
-  if path.is_dir():
-    raise BoxstepError(f"--out {path}: is a directory")
-  if path.exists() and not force:
-    raise BoxstepError(f"--out {path}: already exists (use --force to overwrite)")
-  ancestor = path.parent
-  while not ancestor.exists():
-    ancestor = ancestor.parent
-  if not ancestor.is_dir():
-    raise BoxstepError(f"--out {path}: {ancestor} is not a directory")
-  # Permission bits say little (root ignores them, /proc rejects files anyway): try a file that vanishes
-  # on close.
-  try:
-    with tempfile.TemporaryFile(dir=ancestor, prefix=".boxstep-probe-"):
-      pass
-  except OSError as e:
-    raise BoxstepError(f"--out {path}: cannot write in {ancestor} ({e.strerror})") from None
-  if path.exists() and not os.access(path, os.W_OK):
-    raise BoxstepError(f"--out {path}: file is not writable")
+  check_output_file(path, "--out", overwrite=force)
 
 
 def _check_file(path: str) -> int:

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from boxstep_brax.errors import BoxstepError
+from boxstep_brax.paths import check_output_file
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -34,7 +35,7 @@ def run(args) -> int:
   if args.resume and not (out / "config.json").is_file():
     raise BoxstepError(f"{out}: nothing to resume (no run there)")
   if not args.resume:
-    _check_writable(out)
+    check_output_file(out / "config.json", "--out")
 
   import jax
   from tqdm import tqdm
@@ -71,13 +72,3 @@ def run(args) -> int:
     print(f"best validation loss {best:.4g} at epoch {at}")
   print(f"checkpoints: {out / 'checkpoints'} (latest/ and best/); metrics: {out / 'metrics.jsonl'}")
   return 0
-
-
-def _check_writable(out: Path) -> None:
-  parent = out.parent if out.parent != Path("") else Path(".")
-  probe = parent
-  while not probe.exists():
-    probe = probe.parent
-  import os
-  if not os.access(probe, os.W_OK):
-    raise BoxstepError(f"{out}: cannot create the run directory ({probe} is not writable)")

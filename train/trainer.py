@@ -35,7 +35,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from boxstep_brax.env import STATE_SIZE, BoxStepEnv
 from boxstep_brax.errors import BoxstepError
 from boxstep_brax.loss import GUIDED, UNGUIDED
-from boxstep_brax.plan import Plan, check_plan_task
+from boxstep_brax.plan import Plan
 from boxstep_brax.reward import PlanRewardWrapper
 from boxstep_brax.sampler import sample_states, sampling_regions
 from train import checkpoints, networks
