@@ -227,3 +227,17 @@ def test_same_seed_gives_identical_metrics_on_cpu(tiny_run, plan):
   assert strip(again["history"]) == strip(metrics["history"])
   for a, b in zip(jax.tree_util.tree_leaves(again_params["policy"]), jax.tree_util.tree_leaves(params["policy"])):
     np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_a_damaged_checkpoint_is_refused_in_one_line(tiny_run, tmp_path):
+  import shutil
+  out, config, _, _ = tiny_run
+  copy = tmp_path / "copy"
+  shutil.copytree(out, copy)
+  step_dir = copy / "checkpoints" / "latest" / str(config.epochs - 1)
+  files = sorted((p for p in step_dir.rglob("*") if p.is_file()), key=lambda p: p.stat().st_size)
+  for p in files[-3:]:  # the data files: cut them short, as a disk filling up mid-write would
+    p.write_bytes(p.read_bytes()[: p.stat().st_size // 3])
+  with pytest.raises(BoxstepError, match="cannot be read") as err:
+    checkpoints.load_policy(copy, config.epochs - 1)
+  assert "\n" not in str(err.value)

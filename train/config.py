@@ -62,8 +62,11 @@ class TrainConfig(pydantic.BaseModel):
       if not sep or not key:
         raise BoxstepError(f"--set {item!r}: expected key=value")
       if key not in cls.model_fields:
-        raise BoxstepError(f"--set {key}: unknown config key (known: {', '.join(cls.model_fields)})")
-      values[key] = yaml.safe_load(raw) if raw else raw
+        raise BoxstepError(f"--set {key!r}: unknown config key (known: {', '.join(cls.model_fields)})")
+      try:
+        values[key] = yaml.safe_load(raw) if raw else raw
+      except yaml.YAMLError as e:
+        raise BoxstepError(f"--set {key!r}: value {raw!r} is not valid YAML ({type(e).__name__})") from None
     return cls.validated(values)
 
   @classmethod
