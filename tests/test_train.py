@@ -241,3 +241,25 @@ def test_a_damaged_checkpoint_is_refused_in_one_line(tiny_run, tmp_path):
   with pytest.raises(BoxstepError, match="cannot be read") as err:
     checkpoints.load_policy(copy, config.epochs - 1)
   assert "\n" not in str(err.value)
+
+
+def test_no_compiles_after_the_first_epoch(tiny_run, plan, tmp_path):
+  # DAgger and sampled epochs share one compiled epoch function; validation, logging and checkpointing
+  # compile nothing either, so every epoch after the first runs compiled code only.
+  import logging
+  _, config, _, _ = tiny_run
+  records = []
+  handler = logging.Handler()
+  handler.emit = lambda r: records.append(r.getMessage()) if "Compiling" in r.getMessage() else None
+  logger = logging.getLogger("jax")
+  logger.addHandler(handler)
+  per_epoch = []
+  try:
+    with jax.log_compiles():
+      _, _, metrics = train(plan=plan, config=config.model_copy(update={"epochs": 8}),
+                            checkpoint_dir=tmp_path / "run", progress_fn=lambda e, r: per_epoch.append(len(records)))
+  finally:
+    logger.removeHandler(handler)
+  kinds = {r["dagger"] for r in metrics["history"]}
+  assert kinds == {True, False}  # both batch kinds ran
+  assert per_epoch[1:] == [per_epoch[0]] * (len(per_epoch) - 1), records[per_epoch[0]:]
