@@ -8,6 +8,11 @@ The kernel inherits the session's persistent JAX compilation cache (conftest.py)
 test (or an earlier notebook) already did is not repeated.
 
 Executed copies are written next to the temporary files (printed on failure) for a look at their outputs.
+
+Measured on 2 shared CPU cores at load ~4-5: 7.0 min with an empty compilation cache (02's two trainer
+compiles are most of it); 5.1 min after tests/test_eval.py, as in a full `pytest` session (its guided trainer
+and evaluation rollout are then cached); ~2.5 min with a warm cache. The budgets below are hang guards sized
+for the empty cache.
 """
 
 from __future__ import annotations
