@@ -9,8 +9,11 @@ from pathlib import Path
 from boxstep_brax.errors import BoxstepError
 
 
-def check_output_file(path: str | os.PathLike, flag: str, overwrite: bool = True) -> Path:
+def check_output_file(path: str | os.PathLike, flag: str, overwrite: bool = True,
+                      parent_must_exist: bool = False) -> Path:
   """Refuses a file path that is a directory, exists (unless `overwrite`), or cannot be written.
+
+  Missing parent folders are fine (the writer creates them) unless `parent_must_exist`.
 
   The nearest existing ancestor must take a new file: permission bits say little (root ignores them,
   /proc rejects files anyway), so a file that vanishes on close is tried there.
@@ -20,6 +23,8 @@ def check_output_file(path: str | os.PathLike, flag: str, overwrite: bool = True
     raise BoxstepError(f"{flag} {path}: is a directory")
   if path.exists() and not overwrite:
     raise BoxstepError(f"{flag} {path}: already exists (use --force to overwrite)")
+  if parent_must_exist and not path.parent.is_dir():
+    raise BoxstepError(f"{flag} {path}: no such directory {path.parent}")
   ancestor = path.parent
   while not ancestor.exists():
     ancestor = ancestor.parent

@@ -12,7 +12,6 @@ K=6, where K=8 adds nothing; so K=6.
 
 from __future__ import annotations
 
-import jax
 from mujoco import mjx
 
 DEFAULT_SOLVER_ITERATIONS = 6
@@ -26,11 +25,8 @@ def unrolled_step(sys: mjx.Model, data: mjx.Data, solver_iterations: int = DEFAU
   if solver_iterations < 1:
     raise ValueError(f"solver_iterations must be >= 1, got {solver_iterations}")
   data = mjx.forward(sys, data)
-
-  def newton_iteration(data, _):
-    return mjx.solve(sys, data.replace(qacc_warmstart=data.qacc)), None
-
-  # A scan rather than a Python loop: XLA compiles the iteration once instead of K - 1 copies, which
-  # halves the compile time of a training epoch and runs faster too (same numbers to 1e-15).
-  data, _ = jax.lax.scan(newton_iteration, data, None, length=solver_iterations - 1)
+  # A Python loop, not a lax.scan: the scan compiles in half the time with the same forward numbers, but
+  # its float32 gradient through a push on the box comes out NaN (tests/test_env.py), the loop's does not.
+  for _ in range(solver_iterations - 1):
+    data = mjx.solve(sys, data.replace(qacc_warmstart=data.qacc))
   return mjx.euler(sys, data)

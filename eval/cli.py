@@ -28,7 +28,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def check_json_target(path: str | os.PathLike) -> Path:
   """Refuses a --json path that cannot be written, before the (slow) rollout."""
-  return check_output_file(path, "--json")
+  return check_output_file(path, "--json", parent_must_exist=True)
 
 
 def write_json(path: Path, data: dict) -> None:

@@ -74,12 +74,16 @@ class RunDirectory:
 
   # -- checkpoints ----------------------------------------------------------------------------------
 
+  # A step that is already saved is kept as it is: a resumed run replays the epochs after its checkpoint
+  # deterministically, so a step saved before the interruption holds the same state.
   def save_latest(self, epoch: int, state) -> None:
-    self.latest.save(epoch, args=ocp.args.StandardSave(_tree(state, epoch)), force=True)
+    if epoch not in self.latest.all_steps():
+      self.latest.save(epoch, args=ocp.args.StandardSave(_tree(state, epoch)), force=True)
 
   def save_best(self, epoch: int, state, validation_loss: float) -> None:
-    self.best.save(epoch, args=ocp.args.StandardSave(_tree(state, epoch)),
-                   metrics={"validation_loss": float(validation_loss)}, force=True)
+    if epoch not in self.best.all_steps():
+      self.best.save(epoch, args=ocp.args.StandardSave(_tree(state, epoch)),
+                     metrics={"validation_loss": float(validation_loss)}, force=True)
 
   def best_validation_loss(self) -> float:
     step = self.best.best_step()

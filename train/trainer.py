@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import signal
+import threading
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -168,6 +170,31 @@ class Trainer:
     return new_state, metrics
 
 
+class _GracefulInterrupt:
+  """Turns a first Ctrl-C into a KeyboardInterrupt between epochs, never inside a checkpoint save; a
+  second Ctrl-C interrupts at once. Only the main thread can take signals: elsewhere nothing changes."""
+
+  def __init__(self):
+    self.requested = False
+    self._previous = None
+    if threading.current_thread() is threading.main_thread():
+      self._previous = signal.signal(signal.SIGINT, self._handle)
+
+  def _handle(self, signum, frame):
+    if self.requested:
+      raise KeyboardInterrupt
+    self.requested = True
+
+  def check(self):
+    if self.requested:
+      raise KeyboardInterrupt
+
+  def restore(self):
+    if self._previous is not None:
+      signal.signal(signal.SIGINT, self._previous)
+      self._previous = None
+
+
 def _host(metrics: dict) -> dict:
   out = {}
   for k, v in jax.device_get(metrics).items():
@@ -232,8 +259,10 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after):
   last_epoch = start_epoch - 1
   skipped_total = 0
   end = config.epochs if stop_after is None else min(config.epochs, start_epoch + stop_after)
+  interrupt = _GracefulInterrupt()
   try:
     for epoch in range(start_epoch, end):
+      interrupt.check()
       t0 = time.perf_counter()
       new_state, metrics = trainer.epoch_step(state, epoch)
       row = _host(metrics)
@@ -254,6 +283,7 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after):
         if (epoch + 1) % config.checkpoint_every == 0 or epoch == config.epochs - 1:
           run.save_latest(epoch, state)
       progress_fn(epoch, row)
+      interrupt.check()
       if int(state.nonfinite_in_a_row) >= config.max_nonfinite_in_a_row:
         raise BoxstepError(f"train: {config.max_nonfinite_in_a_row} non-finite losses or gradients in a row "
                            f"at epoch {epoch}; stopped (parameters were left at their last finite values"
@@ -266,6 +296,7 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after):
                               "--resume") from None
     raise
   finally:
+    interrupt.restore()
     if run is not None:
       run.close()
   params = {"policy": state.params, "normalizer": state.normalizer if config.normalize_observations else None}
