@@ -2,13 +2,11 @@
 
 import os
 import sys
-import tempfile
 
 os.environ.setdefault("MPLBACKEND", "Agg")
-# One persistent compilation cache for the session and the subprocesses it starts (CLI and multi-device
-# tests): the same MJX programs are then compiled once.
-os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(tempfile.gettempdir(), "boxstep-jax-cache"))
-os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
+# No persistent compilation cache: on CPU, jax 0.10.2 aborted the whole test process (a C++ abort in
+# compilation_cache.put_executable_and_time) once subprocesses sharing the cache had been SIGKILLed by
+# tests/test_crash.py. Compiled functions are shared in-process through session fixtures instead.
 sys.path.insert(0, os.path.dirname(__file__))  # tests/plans.py, the synthetic plans
 
 import jax

@@ -35,7 +35,7 @@ def reference(tmp_path_factory):
   plan = step_plan()
   plan_file = save_plan(plan, tmp_path_factory.mktemp("plan") / "plan.npz")
   _, params, _ = train(plan=plan, config=TrainConfig(**SETTINGS))
-  # One subprocess run to fill the persistent compilation cache and learn how long a run takes.
+  # One uninterrupted subprocess run, to learn how long a run takes (compile included).
   out = tmp_path_factory.mktemp("warm") / "run"
   t0 = time.perf_counter()
   subprocess.run(_cli(plan_file, out), check=True, capture_output=True, cwd=ROOT, timeout=900)

@@ -4,15 +4,13 @@ Each notebook has one cell tagged `parameters` (papermill's convention) holding 
 replaces that cell's source with tiny values and executes the notebook in a fresh IPython kernel with
 nbclient, from the notebooks folder as a user would. The notebooks run in order and share a temporary plan
 file and run directory, as they do for a user: 02 trains into the run directory that 03 then evaluates.
-The kernel inherits the session's persistent JAX compilation cache (conftest.py), so a compile that another
-test (or an earlier notebook) already did is not repeated.
+Each kernel compiles what it runs: there is no persistent compilation cache (see conftest.py).
 
 Executed copies are written next to the temporary files (printed on failure) for a look at their outputs.
 
 Measured on 2 shared CPU cores at load ~4-5: 7.0 min with an empty compilation cache (02's two trainer
-compiles are most of it); 5.1 min after tests/test_eval.py, as in a full `pytest` session (its guided trainer
-and evaluation rollout are then cached); ~2.5 min with a warm cache. The budgets below are hang guards sized
-for the empty cache.
+compiles are most of it), when a persistent cache still shared compiles between kernels; without it 03 compiles
+its own. The budgets below are hang guards with room for that.
 """
 
 from __future__ import annotations
@@ -34,13 +32,12 @@ NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 TINY = {
     "01_plan": ({"ANIMATION_FRAMES": 4}, 90),
     # The trainer settings of `boxstep reproduce --scale test` (|B| = 4, N = 4, one Newton iteration): with the
-    # same plan (CMGMP seed 0) the guided trainer is the program tests/test_eval.py compiles, so a CI session
-    # finds it in the persistent cache.
+    # same plan (CMGMP seed 0) the guided trainer is the program tests/test_eval.py compiles.
     "02_train": ({"BATCH_SIZE": 4, "HORIZON": 4, "EPOCHS": 3, "VALIDATION_SIZE": 4, "VALIDATION_EVERY": 2,
-                  "CHECKPOINT_EVERY": 2, "SOLVER_ITERATIONS": 1, "PLOT_EVERY": 1, "ROLLOUT_STEPS": 20}, 600),
+                  "CHECKPOINT_EVERY": 2, "SOLVER_ITERATIONS": 1, "PLOT_EVERY": 1, "ROLLOUT_STEPS": 20}, 900),
     # The evaluation settings of the test scale (2 episodes of 20 steps), as tests/test_eval.py uses them.
     "03_evaluate": ({"FALLBACK_SCALE": "test", "EPISODES": 2, "HORIZON": 20, "SETTLE_STEPS": 10, "VIDEO_EVERY": 2,
-                     "VIDEO_SIZE": (320, 180), "VIDEO_FPS": 25}, 300),
+                     "VIDEO_SIZE": (320, 180), "VIDEO_FPS": 25}, 600),
 }
 
 
