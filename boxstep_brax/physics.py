@@ -5,8 +5,8 @@ single Newton iteration is wrong physics for sliding contact here: an 8 N push m
 instead of ~0.28 m. Chaining K single-iteration solves, each warm-started from the last acceleration,
 converges to the right contact forces while staying a straight-line (differentiable) program.
 
-K is chosen by measurement (`bench/physics_bench.py`, CPU): a push that slides the box with the finger
-dragging along its face is off the converged trajectory by ~1e-2 m/rad after 1 s at K=4 and by <1e-4 at
+K is chosen by measurement (CPU, 2026-12-14, against MJX at 100 iterations): a push that slides the box
+with the finger dragging along its face is off the converged trajectory by ~1e-2 m/rad after 1 s at K=4 and by <1e-4 at
 K=6, where K=8 adds nothing; so K=6.
 """
 
