@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from boxstep_brax.errors import BoxstepError
 from boxstep_brax.paths import check_output_file
 
 
@@ -30,10 +29,8 @@ def run(args) -> int:
   plan = load_plan(args.plan)
   check_plan_task(plan, DEFAULT_TASK, where=args.plan)
   out = Path(args.out)
-  if not args.resume and out.exists() and any(out.iterdir()):
-    raise BoxstepError(f"{out}: already exists; pass --resume to continue it, or choose another --out")
-  if args.resume and not (out / "config.json").is_file():
-    raise BoxstepError(f"{out}: nothing to resume (no run there)")
+  # An existing run without --resume, or --resume without a run, is refused by RunDirectory before
+  # anything compiles; only the writability of a new run is checked here.
   if not args.resume:
     check_output_file(out / "config.json", "--out")
 
