@@ -38,6 +38,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                  help="preset: test (CI smoke test, ~5 min), quick (CPU, ~20 min), paper (GPU); default quick")
   p.add_argument("--seeds", type=int, help="training seeds per mode (default: the scale's)")
   p.add_argument("--out", required=True, help="results directory to create (must not exist or be empty)")
+  p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                 help="override a training config key of the scale, for both modes (repeatable), e.g. "
+                      "--set time_budget_s=300")
   p.add_argument("--no-progress", action="store_true", help="no progress bars (a line every 25 epochs)")
 
 
@@ -123,6 +126,8 @@ def _command(args) -> str:
   if args.seeds is not None:
     parts += ["--seeds", str(args.seeds)]
   parts += ["--out", str(args.out)]
+  for item in args.set:
+    parts += ["--set", item]
   if args.no_progress:
     parts.append("--no-progress")
   return shlex.join(parts)
@@ -130,6 +135,13 @@ def _command(args) -> str:
 
 def run(args) -> int:
   scale = get_scale(args.scale, args.seeds)
+  for item in args.set:
+    if item.partition("=")[0] in ("mode", "seed"):
+      raise BoxstepError(f"--set {item!r}: reproduce trains both modes over --seeds; mode and seed are not settable")
+  from train.config import TrainConfig
+  # Validated before anything is written; the effective settings replace the preset's in the record.
+  scale["train"] = TrainConfig.create(overrides=args.set, **scale["train"]).model_dump(
+      include=set(scale["train"]) | {item.partition("=")[0] for item in args.set})
   out = Path(args.out)
   check_out(out)
   t_all = time.perf_counter()
@@ -140,7 +152,6 @@ def run(args) -> int:
   import jax
 
   from eval.evaluate import hardware
-  from train.config import TrainConfig
 
   configs = {(mode, seed): TrainConfig.create(**scale["train"], mode=mode, seed=seed)
              for seed in range(scale["seeds"]) for mode in ("guided", "unguided")}

@@ -145,6 +145,16 @@ def test_interrupted_and_resumed_equals_uninterrupted(tiny_run, plan, tmp_path):
   assert [r["epoch"] for r in rows] == list(range(config.epochs))  # the lost epoch 2 logged once
 
 
+def test_a_spent_time_budget_ends_the_run_like_its_last_epoch(tiny_run, plan, tmp_path):
+  _, config, _, _ = tiny_run
+  budget = config.model_copy(update={"time_budget_s": 1e-6, "validation_every": 100})  # shares the compile
+  out = tmp_path / "budget"
+  _, _, metrics = train(plan=plan, config=budget, checkpoint_dir=out)
+  assert metrics["stopped_by"] == "time_budget" and metrics["last_epoch"] == 0
+  assert [r["epoch"] for r in metrics["history"]] == [0] and "validation_loss" in metrics["history"][0]
+  assert checkpoints.checkpoint_steps(out) == {"latest": [0], "best": [0]}
+
+
 def test_existing_run_is_not_overwritten(tiny_run, plan):
   out, config, _, _ = tiny_run
   before = (out / "metrics.jsonl").read_bytes()

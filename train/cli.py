@@ -63,6 +63,9 @@ def run(args) -> int:
   finally:
     bar.close()
   history = metrics["history"]
+  if metrics["stopped_by"] == "time_budget":
+    print(f"stopped at epoch {metrics['last_epoch']} of {config.epochs}: time_budget_s={config.time_budget_s:g} "
+          "spent (continue with --resume)")
   vals = [(r["validation_loss"], r["epoch"]) for r in history if "validation_loss" in r]
   if vals:
     best, at = min(vals)

@@ -47,6 +47,9 @@ class TrainConfig(pydantic.BaseModel):
   keep_checkpoints: int = pydantic.Field(3, ge=1)
   # A non-finite loss or gradient skips the update; this many in a row stop the run.
   max_nonfinite_in_a_row: int = pydantic.Field(20, ge=1)
+  # Wall-clock budget for the epochs (compilation included): the run stops after the epoch that crosses it,
+  # validated and checkpointed as a finished run is. None: no budget, `epochs` decides.
+  time_budget_s: float | None = pydantic.Field(None, gt=0.0)
   seed: int = 0
 
   @classmethod

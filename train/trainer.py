@@ -204,7 +204,8 @@ def _host(metrics: dict) -> dict:
 
 
 # Config fields that change nothing compiled: trainers differing only in these share compiled functions.
-_RUN_ONLY_FIELDS = {"epochs", "checkpoint_every", "keep_checkpoints", "validation_every", "max_nonfinite_in_a_row"}
+_RUN_ONLY_FIELDS = {"epochs", "checkpoint_every", "keep_checkpoints", "validation_every", "max_nonfinite_in_a_row",
+                    "time_budget_s"}
 _TRAINERS: dict[tuple, Trainer] = {}
 
 
@@ -259,6 +260,7 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after):
   last_epoch = start_epoch - 1
   skipped_total = 0
   end = config.epochs if stop_after is None else min(config.epochs, start_epoch + stop_after)
+  stopped_by = "epochs" if end == config.epochs else "stop_after"
   interrupt = _GracefulInterrupt()
   try:
     for epoch in range(start_epoch, end):
@@ -269,9 +271,12 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after):
       state, last_epoch = new_state, epoch
       dt = time.perf_counter() - t0
       skipped_total += row["skipped"]
-      row.update(epoch=epoch, wall_time=round(time.perf_counter() - t_start, 3),
+      elapsed = time.perf_counter() - t_start
+      row.update(epoch=epoch, wall_time=round(elapsed, 3),
                  env_steps_per_s=config.batch_size * config.horizon / dt, skipped_total=skipped_total)
-      validate = epoch % config.validation_every == 0 or epoch == config.epochs - 1
+      out_of_time = config.time_budget_s is not None and elapsed >= config.time_budget_s
+      final = epoch == config.epochs - 1 or out_of_time
+      validate = epoch % config.validation_every == 0 or final
       if validate:
         row["validation_loss"] = float(trainer.validation_loss(state))
       history.append(row)
@@ -280,7 +285,7 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after):
         if validate and row["validation_loss"] < best:
           best = row["validation_loss"]
           run.save_best(epoch, state, best)
-        if (epoch + 1) % config.checkpoint_every == 0 or epoch == config.epochs - 1:
+        if (epoch + 1) % config.checkpoint_every == 0 or final:
           run.save_latest(epoch, state)
       progress_fn(epoch, row)
       interrupt.check()
@@ -288,6 +293,9 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after):
         raise BoxstepError(f"train: {config.max_nonfinite_in_a_row} non-finite losses or gradients in a row "
                            f"at epoch {epoch}; stopped (parameters were left at their last finite values"
                            + (f", checkpoints in {run.path / 'checkpoints'} are intact)" if run else ")"))
+      if out_of_time:
+        stopped_by = "time_budget"
+        break
   except KeyboardInterrupt:
     # Ctrl-C: keep what the completed epochs learnt, so that --resume loses nothing.
     if run is not None and last_epoch >= start_epoch:
@@ -301,4 +309,4 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after):
       run.close()
   params = {"policy": state.params, "normalizer": state.normalizer if config.normalize_observations else None}
   make = lambda p: networks.make_policy(p["policy"], p["normalizer"])  # noqa: E731
-  return make, params, {"history": history, "last_epoch": last_epoch}
+  return make, params, {"history": history, "last_epoch": last_epoch, "stopped_by": stopped_by}
