@@ -2,15 +2,41 @@
 
 import os
 import sys
+import tempfile
 
 os.environ.setdefault("MPLBACKEND", "Agg")
-# No persistent compilation cache: on CPU, jax 0.10.2 aborted the whole test process (a C++ abort in
-# compilation_cache.put_executable_and_time) once subprocesses sharing the cache had been SIGKILLed by
-# tests/test_crash.py. Compiled functions are shared in-process through session fixtures instead.
 sys.path.insert(0, os.path.dirname(__file__))  # tests/plans.py, the synthetic plans
 
 import jax
 import pytest
+
+# One persistent compilation cache per test run, shared by the xdist workers and the subprocesses the tests
+# start (CLI runs, notebook kernels): an epoch function compiles in ~100 s on a CPU core and loads from the
+# cache in ~8 s. JAX writes an entry in place, so (1) a size limit is set, which makes JAX take a file lock
+# around every read and write (no worker reads an entry another is still writing), and (2) a process that a
+# test kills gets a private copy of the cache (`private_cache_env`): an entry it leaves half-written must
+# not reach anyone else. (jax 0.10.2 aborts the process that loads a truncated entry.)
+COMPILATION_CACHE = os.path.join(tempfile.gettempdir(),
+                                 "boxstep-test-jax-cache-" + os.environ.get("PYTEST_XDIST_TESTRUNUID", str(os.getpid())))
+os.environ["JAX_COMPILATION_CACHE_DIR"] = COMPILATION_CACHE
+os.environ["JAX_COMPILATION_CACHE_MAX_SIZE"] = str(8 << 30)
+# By default JAX also hands XLA a folder under the cache's path, which puts the path into every cache key:
+# then a private copy of the cache would never hit.
+os.environ["JAX_PERSISTENT_CACHE_ENABLE_XLA_CACHES"] = "none"
+jax.config.update("jax_compilation_cache_dir", COMPILATION_CACHE)
+jax.config.update("jax_compilation_cache_max_size", 8 << 30)
+jax.config.update("jax_persistent_cache_enable_xla_caches", "none")
+
+
+def private_cache_env(into) -> dict:
+  """os.environ with JAX_COMPILATION_CACHE_DIR at a copy of the shared cache in `into` (made under its lock)."""
+  import shutil
+
+  import filelock
+  os.makedirs(COMPILATION_CACHE, exist_ok=True)
+  with filelock.FileLock(os.path.join(COMPILATION_CACHE, ".lockfile")):
+    shutil.copytree(COMPILATION_CACHE, into, ignore=shutil.ignore_patterns(".lockfile"))
+  return dict(os.environ, JAX_COMPILATION_CACHE_DIR=str(into))
 
 from boxstep_brax import BoxStepEnv, DEFAULT_TASK
 

@@ -1,4 +1,4 @@
-"""Crash safety: a training run killed with SIGKILL at random moments resumes to the uninterrupted result."""
+"""Crash safety: a training run killed with SIGKILL at a random moment resumes to the uninterrupted result."""
 
 import json
 import os
@@ -17,10 +17,13 @@ from train import checkpoints
 from train.config import TrainConfig
 from train.trainer import train
 
+from conftest import private_cache_env
 from plans import step_plan
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SETTINGS = dict(batch_size=4, horizon=4, epochs=8, validation_every=2, validation_size=4, checkpoint_every=1,
+# Many epochs with a checkpoint after each: after the compile, the run is mostly Orbax saves, so a kill at a
+# random moment of it lands in or between saves.
+SETTINGS = dict(batch_size=4, horizon=4, epochs=40, validation_every=5, validation_size=4, checkpoint_every=1,
                 learning_rate=1e-2)
 
 
@@ -30,50 +33,58 @@ def _cli(plan_file, out, *extra):
           str(out), "--no-progress", *sets, *extra]
 
 
+def _wait_for_a_checkpoint(proc, out, timeout=600):
+  deadline = time.time() + timeout
+  while not checkpoints.checkpoint_steps(out)["latest"]:
+    assert proc.poll() is None, "the training subprocess ended before its first checkpoint"
+    assert time.time() < deadline, "no checkpoint within the timeout"
+    time.sleep(0.05)
+
+
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
+  """The uninterrupted run's parameters (in this process; its compile also fills the shared cache)."""
   plan = step_plan()
   plan_file = save_plan(plan, tmp_path_factory.mktemp("plan") / "plan.npz")
   _, params, _ = train(plan=plan, config=TrainConfig(**SETTINGS))
-  # One uninterrupted subprocess run, to learn how long a run takes (compile included).
-  out = tmp_path_factory.mktemp("warm") / "run"
-  t0 = time.perf_counter()
-  subprocess.run(_cli(plan_file, out), check=True, capture_output=True, cwd=ROOT, timeout=900)
-  return plan, plan_file, params, time.perf_counter() - t0
+  return plan, plan_file, params
 
 
-def test_sigkill_at_random_moments_then_resume(reference, tmp_path):
-  plan, plan_file, params, duration = reference
-  rng = random.Random(0)
-  for trial in range(3):
-    out = tmp_path / f"killed{trial}"
-    proc = subprocess.Popen(_cli(plan_file, out), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    time.sleep(rng.uniform(0.3, 1.0) * duration)
+@pytest.mark.parametrize("trial", [0, 1])
+def test_sigkill_at_a_random_moment_then_resume(reference, tmp_path, trial):
+  plan, plan_file, params = reference
+  out = tmp_path / "killed"
+  proc = subprocess.Popen(_cli(plan_file, out), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                          env=private_cache_env(tmp_path / "jax-cache"))
+  try:
+    _wait_for_a_checkpoint(proc, out)
+    time.sleep(random.Random(trial).uniform(0.0, 1.5))
+  finally:
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    if not (out / "config.json").is_file():
-      continue  # killed before it wrote anything: nothing to resume, nothing lost
-    saved = checkpoints.checkpoint_steps(out)["latest"]
-    # Every checkpoint left behind is complete and readable (Orbax renames a finished save into place).
-    for step in saved:
-      checkpoints.load_policy(out, step)
-    _, resumed, _ = train(plan=plan, config=TrainConfig(**SETTINGS), checkpoint_dir=out, resume=True)
-    for a, b in zip(jax.tree_util.tree_leaves(resumed["policy"]), jax.tree_util.tree_leaves(params["policy"])):
-      np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-6, atol=1e-9)
-    epochs = [json.loads(line)["epoch"] for line in (out / "metrics.jsonl").read_text().splitlines()]
-    assert epochs == list(range(SETTINGS["epochs"]))
+  saved = checkpoints.checkpoint_steps(out)["latest"]
+  assert proc.returncode == -signal.SIGKILL and saved[-1] < SETTINGS["epochs"] - 1, "the run ended before the kill"
+  # Every checkpoint left behind is complete and readable (Orbax renames a finished save into place).
+  for step in saved:
+    checkpoints.load_policy(out, step)
+  _, resumed, _ = train(plan=plan, config=TrainConfig(**SETTINGS), checkpoint_dir=out, resume=True)
+  for a, b in zip(jax.tree_util.tree_leaves(resumed["policy"]), jax.tree_util.tree_leaves(params["policy"])):
+    np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-6, atol=1e-9)
+  epochs = [json.loads(line)["epoch"] for line in (out / "metrics.jsonl").read_text().splitlines()]
+  assert epochs == list(range(SETTINGS["epochs"]))
 
 
 def test_sigint_saves_a_checkpoint_and_exits_cleanly(reference, tmp_path):
-  plan, plan_file, _, duration = reference
+  _, plan_file, _ = reference
   out = tmp_path / "interrupted"
   proc = subprocess.Popen(_cli(plan_file, out, "--set", "epochs=100000"), cwd=ROOT, stdout=subprocess.PIPE,
-                          stderr=subprocess.PIPE, text=True)
-  deadline = time.time() + 600
-  while not checkpoints.checkpoint_steps(out)["latest"] and time.time() < deadline:
-    time.sleep(0.2)
-  proc.send_signal(signal.SIGINT)
-  _, err = proc.communicate(timeout=120)
+                          stderr=subprocess.PIPE, text=True, env=private_cache_env(tmp_path / "jax-cache"))
+  try:
+    _wait_for_a_checkpoint(proc, out)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+  finally:
+    proc.kill()
   assert proc.returncode == 130
   assert "checkpoint saved" in err and "--resume" in err
   assert checkpoints.checkpoint_steps(out)["latest"]

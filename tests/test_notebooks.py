@@ -4,7 +4,8 @@ Each notebook has one cell tagged `parameters` (papermill's convention) holding 
 replaces that cell's source with tiny values and executes the notebook in a fresh IPython kernel with
 nbclient, from the notebooks folder as a user would. The notebooks run in order and share a temporary plan
 file and run directory, as they do for a user: 02 trains into the run directory that 03 then evaluates.
-Each kernel compiles what it runs: there is no persistent compilation cache (see conftest.py).
+Each kernel loads from the test run's persistent compilation cache what another process compiled already
+(see conftest.py) and compiles the rest.
 
 Executed copies are written next to the temporary files (printed on failure) for a look at their outputs.
 

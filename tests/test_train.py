@@ -143,6 +143,9 @@ def test_interrupted_and_resumed_equals_uninterrupted(tiny_run, plan, tmp_path):
     np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-6, atol=1e-9)
   rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
   assert [r["epoch"] for r in rows] == list(range(config.epochs))  # the lost epoch 2 logged once
+  # One compiled epoch function for fresh, restored, DAgger and sampled epochs alike: no recompiles.
+  with jax.enable_x64(config.float64):
+    assert get_trainer(plan, config).epoch_step._cache_size() == 1
 
 
 def test_a_spent_time_budget_ends_the_run_like_its_last_epoch(tiny_run, plan, tmp_path):

@@ -106,6 +106,9 @@ class Trainer:
     normalizer = running_statistics.init_state(specs.Array((STATE_SIZE,), jp.dtype(float)))
     state = TrainState(params=params, opt_state=self.optimizer.init(params), normalizer=normalizer,
                        nonfinite_in_a_row=jp.zeros((), jp.int32))
+    # No weak types (Brax's normalizer has one): a state restored from a checkpoint has none, and the epoch
+    # function would otherwise compile a second time on --resume.
+    state = jax.tree_util.tree_map(lambda x: jp.asarray(x, dtype=jp.asarray(x).dtype), state)
     return jax.device_put(state, self.replicated)
 
   def policy_fn(self, params, normalizer) -> Callable:
