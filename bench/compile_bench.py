@@ -1,0 +1,84 @@
+"""Compile time of the training epoch: tracing, lowering and XLA compilation, per solver iteration count.
+
+Measured in one process for each K, from a built Trainer to a compiled `epoch_step` (the one function that
+serves DAgger and sampled epochs), and then the time to load the same executable from JAX's persistent
+compilation cache in a fresh process (what a resumed run, or a second run with the same settings, pays).
+
+  python bench/compile_bench.py [--solver-iterations 1 6] [--batch 4] [--horizon 4] [--float32]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path[:0] = [str(ROOT), str(Path(__file__).parent)]
+
+
+def measure(k: int, batch: int, horizon: int, float64: bool) -> dict:
+  """In this process: seconds to trace, lower and compile the epoch function."""
+  import jax
+
+  from boxstep_brax.plan import load_plan
+  from planners.cmgmp import plan_motion
+  from train.config import TrainConfig
+  from train.trainer import Trainer
+
+  plan_file = os.environ.get("BOXSTEP_BENCH_PLAN")
+  plan = load_plan(plan_file) if plan_file else plan_motion(seed=0).plan
+  config = TrainConfig(batch_size=batch, horizon=horizon, validation_size=batch, solver_iterations=k,
+                       float64=float64)
+  with jax.enable_x64(float64):
+    trainer = Trainer(plan, config)
+    state = trainer.init_state()
+    t0 = time.perf_counter()
+    traced = trainer.epoch_step.trace(state, 0)
+    t1 = time.perf_counter()
+    lowered = traced.lower()
+    t2 = time.perf_counter()
+    compiled = lowered.compile()
+    t3 = time.perf_counter()
+    jax.block_until_ready(compiled(state, 0))
+  return {"trace_s": round(t1 - t0, 1), "lower_s": round(t2 - t1, 1), "compile_s": round(t3 - t2, 1),
+          "stablehlo_mb": round(len(lowered.as_text()) / 1e6, 1)}
+
+
+def main() -> None:
+  p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  p.add_argument("--solver-iterations", type=int, nargs="+", default=[1, 6])
+  p.add_argument("--batch", type=int, default=4)
+  p.add_argument("--horizon", type=int, default=4)
+  p.add_argument("--float32", action="store_true")
+  p.add_argument("--child", type=int, help=argparse.SUPPRESS)
+  args = p.parse_args()
+  float64 = not args.float32
+  if args.child is not None:
+    print(json.dumps(measure(args.child, args.batch, args.horizon, float64)))
+    return
+
+  from bench_common import append_result, hardware
+  rows = []
+  for k in args.solver_iterations:
+    with tempfile.TemporaryDirectory() as cache:
+      env = dict(os.environ, JAX_COMPILATION_CACHE_DIR=cache, JAX_PERSISTENT_CACHE_ENABLE_XLA_CACHES="none")
+      cmd = [sys.executable, __file__, "--child", str(k), "--batch", str(args.batch), "--horizon",
+             str(args.horizon)] + (["--float32"] if args.float32 else [])
+      # Fresh processes: the first compiles and fills the cache, the second loads from it.
+      cold, warm = (json.loads(subprocess.run(cmd, env=env, cwd=ROOT, check=True, capture_output=True,
+                                              text=True).stdout.strip().splitlines()[-1]) for _ in range(2))
+    rows.append({"solver_iterations": k, **cold, "cached_compile_s": warm["compile_s"]})
+    print(json.dumps(rows[-1]), flush=True)
+  command = "python bench/compile_bench.py " + " ".join(sys.argv[1:])
+  append_result(command.strip(), {"batch": args.batch, "horizon": args.horizon, "float64": float64, "rows": rows})
+  print(f"hardware: {hardware()}")
+
+
+if __name__ == "__main__":
+  main()
