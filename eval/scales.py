@@ -8,8 +8,8 @@ evaluation settings. Seeds default to `seeds`; `--seeds K` replaces it.
          One Newton iteration per simulator step instead of 6: it compiles faster, and the physics of sliding
          contact is off at K = 1 (see README, "Physics that is right and differentiable") — its numbers say
          nothing about the method.
-- quick: CPU-sized: small batches, 150 epochs; a first look at the gap. Measured on 2 shared cores (load
-         ~7): 19.7 min in all, 18.7 of them training (each mode's trainer compiles for ~2-4 min).
+- quick: CPU-sized: small batches, 150 epochs; a first look at the gap. Measured on 2 idle cores
+         (2026-12-15): 9.8 min in all, 8.6 of them training; 19.7 min on cores shared with other jobs.
 - paper: GPU-sized: the batch and epochs of a real run, three seeds (Table 3's mean ± std over seeds).
 """
 
