@@ -4,8 +4,12 @@ import contextlib as _contextlib
 import io as _io
 import os as _os
 
-# Headless machines (CI, servers) render through EGL; MuJoCo reads this when it is first imported.
-_os.environ.setdefault("MUJOCO_GL", "egl")
+# Headless machines (CI, servers) render through EGL; MuJoCo reads this when it is first imported. Where
+# there is no libEGL, MUJOCO_GL=egl makes `import mujoco` itself fail (seen on a GPU host), so GL is turned
+# off there and the pictures and videos fall back to matplotlib (`render.py`).
+if "MUJOCO_GL" not in _os.environ:
+  import ctypes.util as _ctypes_util
+  _os.environ["MUJOCO_GL"] = "egl" if _ctypes_util.find_library("EGL") else "disable"
 
 # mujoco.mjx prints "Failed to import warp" on stdout when the optional Warp backend is absent; that
 # would pollute machine-readable output (`boxstep info --json`), so its import is kept quiet.
