@@ -4,7 +4,8 @@
 #   typing-inspection==0.4.5 qpsolvers==4.13.0 clarabel==0.11.1
 # Then one device call, carrying .whl:  bash bench/gpu_reproduce.sh [TIME_BUDGET_S_PER_MODE] [TIMEOUT_S]
 # Outputs land in $OUT (table, figures, log). The host has no libEGL: MuJoCo's GL is turned off there and the
-# figures and video are drawn with matplotlib. Compilation takes ~110 s per trainer on an H100 (2026-12-15),
+# figures and video are drawn with matplotlib. One epoch with its compilation took ~110 s per trainer on an
+# H100 (2026-12-15: 227 s for both modes, results/gpu-h100-2026-12-15/reproduce.log),
 # so a time budget of less than ~150 s per mode trains next to nothing.
 set -o pipefail
 budget=${1:-200}
