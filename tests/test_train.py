@@ -63,16 +63,25 @@ def test_trimming_cuts_at_the_first_offending_state(task, cut_at, how):
 
 # -- DAgger -----------------------------------------------------------------------------------------
 
-def test_dagger_batch_comes_from_a_rollout_of_the_policy(env32, task):
-  g = jp.array([0.0, 0.75])
-  n = 8
+G1_LIKE = jp.array([0.0, 0.75])
 
-  @jax.jit
-  def batch(push):
-    return dagger_batch(jax.random.PRNGKey(0), env32, lambda obs: push, g, n, task)
 
-  soft, kept_soft = batch(jp.array([0.1, 0.0, 0.0]))
-  hard, kept_hard = batch(jp.array([0.6, 0.0, 0.0]))
+@pytest.fixture(scope="module")
+def dagger_fn(env32, task):
+  """dagger_batch under a constant-push policy, one jit per (n, stride, rollouts)."""
+  fns = {}
+
+  def get(n, stride=1, rollouts=1):
+    if (n, stride, rollouts) not in fns:
+      fns[n, stride, rollouts] = jax.jit(lambda push: dagger_batch(
+          jax.random.PRNGKey(0), env32, lambda obs: push, G1_LIKE, n, task, stride, rollouts))
+    return fns[n, stride, rollouts]
+  return get
+
+
+def test_dagger_batch_comes_from_a_rollout_of_the_policy(dagger_fn, task):
+  soft, kept_soft = dagger_fn(8)(jp.array([0.1, 0.0, 0.0]))
+  hard, kept_hard = dagger_fn(8)(jp.array([0.6, 0.0, 0.0]))
   k = int(min(kept_soft, kept_hard))
   assert k >= 2
   # Same start, different policies: the visited states differ, and the harder push moved the box further.
@@ -81,6 +90,30 @@ def test_dagger_batch_comes_from_a_rollout_of_the_policy(env32, task):
   # Consecutive rows are consecutive control steps of one rollout: the box x advances by about v·dt.
   dx = np.diff(np.asarray(hard[:k, 0]))
   assert np.all(dx > -1e-3) and np.all(dx < MAX_BOX_SPEED * task.control_dt)
+
+
+def test_dagger_stride_keeps_every_sth_state_of_a_longer_rollout(dagger_fn):
+  push = jp.array([0.6, 0.0, 0.0])
+  full, kept_full = dagger_fn(8)(push)
+  strided, kept_strided = dagger_fn(4, stride=2)(push)
+  assert int(kept_full) == 8 and int(kept_strided) == 4
+  np.testing.assert_allclose(np.asarray(strided), np.asarray(full)[1::2], rtol=0, atol=1e-12)
+
+
+def test_dagger_rollouts_split_the_batch_into_independent_rollouts(dagger_fn, task):
+  states, kept = dagger_fn(8, rollouts=2)(jp.array([0.6, 0.0, 0.0]))
+  assert int(kept) == 8
+  halves = np.asarray(states).reshape(2, 4, -1)
+  # Each half is one rollout (box x advances step by step); the two start from different samples.
+  for half in halves:
+    dx = np.diff(half[:, 0])
+    assert np.all(dx > -1e-3) and np.all(dx < MAX_BOX_SPEED * task.control_dt)
+  assert abs(halves[0, 0, 0] - halves[1, 0, 0]) > 1e-3
+
+
+def test_dagger_rollouts_must_divide_the_batch():
+  with pytest.raises(BoxstepError, match="dagger_rollouts=3 must divide batch_size=8"):
+    TrainConfig.validated(dict(batch_size=8, dagger_rollouts=3))
 
 
 # -- a short real run -------------------------------------------------------------------------------
@@ -156,6 +189,15 @@ def test_a_spent_time_budget_ends_the_run_like_its_last_epoch(tiny_run, plan, tm
   assert metrics["stopped_by"] == "time_budget" and metrics["last_epoch"] == 0
   assert [r["epoch"] for r in metrics["history"]] == [0] and "validation_loss" in metrics["history"][0]
   assert checkpoints.checkpoint_steps(out) == {"latest": [0], "best": [0]}
+  # A run stopped by its budget continues with another budget (or none): run-length settings may change.
+  with pytest.raises(BoxstepError, match=r"different config \(learning_rate\)"):
+    train(plan=plan, config=budget.model_copy(update={"learning_rate": 0.5}), checkpoint_dir=out, resume=True)
+  _, _, metrics = train(plan=plan, config=config.model_copy(update={"checkpoint_every": 1}), checkpoint_dir=out,
+                        resume=True)
+  assert metrics["stopped_by"] == "epochs" and metrics["last_epoch"] == config.epochs - 1
+  rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+  assert [r["epoch"] for r in rows] == list(range(config.epochs))
+  assert json.loads((out / "config.json").read_text())["time_budget_s"] is None
 
 
 def test_existing_run_is_not_overwritten(tiny_run, plan):

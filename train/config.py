@@ -16,6 +16,13 @@ import yaml
 from boxstep_brax.errors import BoxstepError
 
 
+# Settings that change how long a run goes and what it saves, not what an epoch computes: trainers that differ
+# only in these share compiled functions, and `--resume` may change them (a run stopped by its time budget
+# continues with a new one).
+RUN_ONLY_FIELDS = frozenset({"epochs", "checkpoint_every", "keep_checkpoints", "validation_every",
+                             "max_nonfinite_in_a_row", "time_budget_s"})
+
+
 class TrainConfig(pydantic.BaseModel):
   model_config = pydantic.ConfigDict(extra="forbid", frozen=True, strict=False)
 
@@ -26,6 +33,10 @@ class TrainConfig(pydantic.BaseModel):
   epochs: int = pydantic.Field(300, ge=1)
   # ε: the probability of a DAgger epoch (paper: 62.5 %).
   dagger_prob: float = pydantic.Field(0.625, ge=0.0, le=1.0)
+  # A DAgger batch: `dagger_rollouts` rollouts of |B|/rollouts·stride steps, every `dagger_stride`-th state
+  # kept (both 1 in the paper; see train/reset.py for when to change them).
+  dagger_stride: int = pydantic.Field(1, ge=1)
+  dagger_rollouts: int = pydantic.Field(1, ge=1)
   learning_rate: float = pydantic.Field(1e-3, gt=0.0)
   lr_schedule: Literal["constant", "cosine"] = "constant"
   grad_clip: float = pydantic.Field(1.0, gt=0.0)
@@ -82,7 +93,15 @@ class TrainConfig(pydantic.BaseModel):
       got = first.get("input")
       if first["type"] == "extra_forbidden":
         raise BoxstepError(f"config: unknown key {where!r}") from None
+      if not first["loc"]:  # a check across fields: its message names them
+        raise BoxstepError(f"config: {first['msg'].removeprefix('Value error, ')}") from None
       raise BoxstepError(f"config: {where}={got!r}: {first['msg']}") from None
+
+  @pydantic.model_validator(mode="after")
+  def _rollouts_divide_the_batch(self):
+    if self.batch_size % self.dagger_rollouts:
+      raise ValueError(f"dagger_rollouts={self.dagger_rollouts} must divide batch_size={self.batch_size}")
+    return self
 
   def to_json(self) -> str:
     return json.dumps(self.model_dump(), indent=2, sort_keys=True)

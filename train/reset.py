@@ -7,6 +7,16 @@ one Algorithm 3 rejects; the remaining |B| − c slots are fresh Algorithm 1 sam
 the kept states instead would weight a short rollout's few states many times over, and padding with masked
 slots would waste the batch; fresh samples keep |B| distinct, valid initial states. The number kept is
 logged (`dagger_kept`).
+
+Two knobs stretch or split the rollout (both 1 in the paper's Algorithm 2, the default):
+
+- `stride` S: the rollout runs |B|·S control steps and every S-th state is kept. With a small |B| (the CPU
+  scales), |B| consecutive states span only |B| control steps (32 steps: 0.64 s of a 12 s plan), so DAgger
+  would never visit the states past the first obstacle that the current policy reaches; S = 8 makes 32
+  states span 5 s. Trimming still cuts at the first bad state of the full-rate rollout.
+- `rollouts` R: R independent rollouts (R start states), each giving |B|/R states. A single rollout of
+  |B|·S steps is a sequential scan of one environment, which leaves a GPU idle at a large |B| (1024 steps
+  take longer than the batched training rollout); R rollouts run side by side in |B|·S/R steps.
 """
 
 from __future__ import annotations
@@ -44,18 +54,27 @@ def policy_rollout(env, policy, x0, steps: int):
   return jax.lax.scan(body, env.reset_to(x0), None, length=steps)[1]
 
 
-def dagger_batch(key, env, policy, interval_g, n: int, task: TaskSpec):
-  """|B| = n states: one Algorithm 1 sample rolled out with the current policy, trimmed, refilled.
+def dagger_batch(key, env, policy, interval_g, n: int, task: TaskSpec, stride: int = 1, rollouts: int = 1):
+  """|B| = n states from `rollouts` Algorithm 1 samples, each rolled out with the current policy for
+  n/rollouts·stride control steps, every `stride`-th state kept, trimmed (Algorithm 3), refilled.
 
-  Returns (states (n, 12), kept): the first `kept` rows come from the rollout.
+  Returns (states (n, 12), kept): the total number of rows that come from rollouts (rollout r fills rows
+  r·n/rollouts onwards, its kept states first).
   """
+  if n % rollouts:
+    raise ValueError(f"dagger_batch: n={n} is not a multiple of rollouts={rollouts}")
+  per = n // rollouts
   k_start, k_fill = jax.random.split(key)
-  x0 = sample_state(k_start, interval_g, task)
-  visited = policy_rollout(env, policy, x0, n)
-  kept = trim_length(visited, interval_g, task)
-  fill = sample_batch(k_fill, interval_g, n, task)
-  use_visited = (jp.arange(n) < kept)[:, None]
-  return jp.where(use_visited, visited, fill), kept
+  x0 = jax.vmap(lambda k: sample_state(k, interval_g, task))(jax.random.split(k_start, rollouts))
+  visited = jax.vmap(lambda x: policy_rollout(env, policy, x, per * stride))(x0)  # (R, per·S, 12)
+  full_kept = jax.vmap(lambda v: trim_length(v, interval_g, task))(visited)
+  # State j·S + S − 1 of the full-rate rollout is kept if it comes before the first trimmed state.
+  kept = full_kept // stride
+  visited = visited[:, stride - 1::stride]
+  fill = sample_batch(k_fill, interval_g, n, task).reshape(rollouts, per, -1)
+  use_visited = (jp.arange(per)[None, :] < kept[:, None])[..., None]
+  states = jp.where(use_visited, visited, fill).reshape(n, -1)
+  return states, jp.sum(kept).astype(jp.int32)
 
 
 def region_batch(key, interval_g1, interval_g2, n: int, task: TaskSpec):

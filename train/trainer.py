@@ -41,7 +41,7 @@ from boxstep_brax.plan import Plan
 from boxstep_brax.reward import PlanRewardWrapper
 from boxstep_brax.sampler import sample_states, sampling_regions
 from train import checkpoints, networks
-from train.config import TrainConfig
+from train.config import RUN_ONLY_FIELDS, TrainConfig
 from train.reset import dagger_batch, region_batch
 
 VALIDATION_SEED_OFFSET = 1_000_003  # validation states come from their own fixed stream
@@ -142,7 +142,8 @@ class Trainer:
     policy = self.policy_fn(jax.lax.stop_gradient(state.params), state.normalizer)
 
     def dagger(_):
-      states, kept = dagger_batch(k_dagger, self.env.unwrapped, policy, g, cfg.batch_size, self.task)
+      states, kept = dagger_batch(k_dagger, self.env.unwrapped, policy, g, cfg.batch_size, self.task,
+                                  cfg.dagger_stride, cfg.dagger_rollouts)
       return states, kept, jp.array(False)
 
     def sampled(_):
@@ -206,9 +207,6 @@ def _host(metrics: dict) -> dict:
   return out
 
 
-# Config fields that change nothing compiled: trainers differing only in these share compiled functions.
-_RUN_ONLY_FIELDS = {"epochs", "checkpoint_every", "keep_checkpoints", "validation_every", "max_nonfinite_in_a_row",
-                    "time_budget_s"}
 _TRAINERS: dict[tuple, Trainer] = {}
 
 
@@ -222,7 +220,7 @@ def plan_fingerprint(plan: Plan) -> str:
 
 def get_trainer(plan: Plan, config: TrainConfig) -> Trainer:
   """A Trainer for (plan, config), reused when only run-length settings differ (saves recompiles)."""
-  exclude = set(_RUN_ONLY_FIELDS) - ({"epochs"} if config.lr_schedule == "cosine" else set())
+  exclude = set(RUN_ONLY_FIELDS) - ({"epochs"} if config.lr_schedule == "cosine" else set())
   key = (plan_fingerprint(plan), config.model_dump_json(exclude=exclude), bool(jax.config.jax_enable_x64),
          tuple(jax.local_devices()))
   if key not in _TRAINERS:
