@@ -26,7 +26,7 @@ import orbax.checkpoint as ocp
 
 from boxstep_brax.errors import BoxstepError
 from boxstep_brax.plan import Plan, load_plan, save_plan
-from train.config import TrainConfig
+from train.config import RUN_ONLY_FIELDS, TrainConfig
 
 LATEST, BEST = "latest", "best"
 
@@ -50,7 +50,9 @@ class RunDirectory:
       if not (self.path / "config.json").is_file():
         raise BoxstepError(f"{self.path}: nothing to resume (no run there)")
       saved = TrainConfig.validated(json.loads((self.path / "config.json").read_text()))
-      changed = [k for k, v in saved.model_dump().items() if config.model_dump()[k] != v and k != "epochs"]
+      # A cosine schedule decays over `epochs`; anything else may grow or shrink the run.
+      may_change = RUN_ONLY_FIELDS - ({"epochs"} if saved.lr_schedule == "cosine" else set())
+      changed = [k for k, v in saved.model_dump().items() if config.model_dump()[k] != v and k not in may_change]
       if changed:
         raise BoxstepError(f"{self.path}: --resume with a different config ({', '.join(changed)})")
       saved_plan = load_plan(self.path / "plan.npz")
