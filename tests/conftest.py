@@ -28,15 +28,19 @@ jax.config.update("jax_compilation_cache_max_size", 8 << 30)
 jax.config.update("jax_persistent_cache_enable_xla_caches", "none")
 
 
-def private_cache_env(into) -> dict:
-  """os.environ with JAX_COMPILATION_CACHE_DIR at a copy of the shared cache in `into` (made under its lock)."""
+@pytest.fixture
+def private_cache_env(tmp_path):
+  """os.environ with JAX_COMPILATION_CACHE_DIR at this test's own copy of the shared cache (copied under its
+  lock), for a process the test kills."""
   import shutil
 
   import filelock
+  into = tmp_path / "jax-cache"
   os.makedirs(COMPILATION_CACHE, exist_ok=True)
   with filelock.FileLock(os.path.join(COMPILATION_CACHE, ".lockfile")):
     shutil.copytree(COMPILATION_CACHE, into, ignore=shutil.ignore_patterns(".lockfile"))
   return dict(os.environ, JAX_COMPILATION_CACHE_DIR=str(into))
+
 
 from boxstep_brax import BoxStepEnv, DEFAULT_TASK
 

@@ -17,7 +17,6 @@ from train import checkpoints
 from train.config import TrainConfig
 from train.trainer import train
 
-from conftest import private_cache_env
 from plans import step_plan
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -51,11 +50,12 @@ def reference(tmp_path_factory):
 
 
 @pytest.mark.parametrize("trial", [0, 1])
-def test_sigkill_at_a_random_moment_then_resume(reference, tmp_path, trial):
+def test_sigkill_at_a_random_moment_then_resume(reference, tmp_path, trial, private_cache_env):
+  # (`reference`, module-scoped, is set up first: the private cache copy holds its compiles.)
   plan, plan_file, params = reference
   out = tmp_path / "killed"
   proc = subprocess.Popen(_cli(plan_file, out), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                          env=private_cache_env(tmp_path / "jax-cache"))
+                          env=private_cache_env)
   try:
     _wait_for_a_checkpoint(proc, out)
     time.sleep(random.Random(trial).uniform(0.0, 1.5))
@@ -74,11 +74,11 @@ def test_sigkill_at_a_random_moment_then_resume(reference, tmp_path, trial):
   assert epochs == list(range(SETTINGS["epochs"]))
 
 
-def test_sigint_saves_a_checkpoint_and_exits_cleanly(reference, tmp_path):
+def test_sigint_saves_a_checkpoint_and_exits_cleanly(reference, tmp_path, private_cache_env):
   _, plan_file, _ = reference
   out = tmp_path / "interrupted"
   proc = subprocess.Popen(_cli(plan_file, out, "--set", "epochs=100000"), cwd=ROOT, stdout=subprocess.PIPE,
-                          stderr=subprocess.PIPE, text=True, env=private_cache_env(tmp_path / "jax-cache"))
+                          stderr=subprocess.PIPE, text=True, env=private_cache_env)
   try:
     _wait_for_a_checkpoint(proc, out)
     proc.send_signal(signal.SIGINT)
