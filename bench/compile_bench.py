@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(Path(__file__).parent)]
 
 
-def measure(k: int, batch: int, horizon: int, float64: bool) -> dict:
+def measure(k: int, batch: int, horizon: int, float64: bool, plan_file: str | None) -> dict:
   """In this process: seconds to trace, lower and compile the epoch function."""
   import jax
 
@@ -31,7 +31,6 @@ def measure(k: int, batch: int, horizon: int, float64: bool) -> dict:
   from train.config import TrainConfig
   from train.trainer import Trainer
 
-  plan_file = os.environ.get("BOXSTEP_BENCH_PLAN")
   plan = load_plan(plan_file) if plan_file else plan_motion(seed=0).plan
   config = TrainConfig(batch_size=batch, horizon=horizon, validation_size=batch, solver_iterations=k,
                        float64=float64)
@@ -56,11 +55,12 @@ def main() -> None:
   p.add_argument("--batch", type=int, default=4)
   p.add_argument("--horizon", type=int, default=4)
   p.add_argument("--float32", action="store_true")
+  p.add_argument("--plan", help="plan file (default: plan seed 0 now)")
   p.add_argument("--child", type=int, help=argparse.SUPPRESS)
   args = p.parse_args()
   float64 = not args.float32
   if args.child is not None:
-    print(json.dumps(measure(args.child, args.batch, args.horizon, float64)))
+    print(json.dumps(measure(args.child, args.batch, args.horizon, float64, args.plan)))
     return
 
   from bench_common import append_result, hardware
@@ -69,7 +69,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as cache:
       env = dict(os.environ, JAX_COMPILATION_CACHE_DIR=cache, JAX_PERSISTENT_CACHE_ENABLE_XLA_CACHES="none")
       cmd = [sys.executable, __file__, "--child", str(k), "--batch", str(args.batch), "--horizon",
-             str(args.horizon)] + (["--float32"] if args.float32 else [])
+             str(args.horizon)] + (["--float32"] if args.float32 else []) + (["--plan", args.plan] if args.plan else [])
       # Fresh processes: the first compiles and fills the cache, the second loads from it.
       cold, warm = (json.loads(subprocess.run(cmd, env=env, cwd=ROOT, check=True, capture_output=True,
                                               text=True).stdout.strip().splitlines()[-1]) for _ in range(2))

@@ -135,13 +135,14 @@ def _command(args) -> str:
 
 def run(args) -> int:
   scale = get_scale(args.scale, args.seeds)
-  for item in args.set:
-    if item.partition("=")[0] in ("mode", "seed"):
-      raise BoxstepError(f"--set {item!r}: reproduce trains both modes over --seeds; mode and seed are not settable")
+  set_keys = {item.partition("=")[0] for item in args.set}
+  if set_keys & {"mode", "seed"}:
+    raise BoxstepError(f"--set {', '.join(sorted(set_keys & {'mode', 'seed'}))}: reproduce trains both modes over "
+                       "--seeds; mode and seed are not settable")
   from train.config import TrainConfig
   # Validated before anything is written; the effective settings replace the preset's in the record.
   scale["train"] = TrainConfig.create(overrides=args.set, **scale["train"]).model_dump(
-      include=set(scale["train"]) | {item.partition("=")[0] for item in args.set})
+      include=set(scale["train"]) | set_keys)
   out = Path(args.out)
   check_out(out)
   t_all = time.perf_counter()

@@ -72,6 +72,16 @@ def test_reproduce_refuses_zero_seeds(tmp_path, capsys):
   assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.parametrize("item, words", [("mode=unguided", "mode"), ("seed=3", "seed"),
+                                          ("dagger_rollouts=3", "must divide batch_size"),
+                                          ("colour=red", "unknown")])
+def test_reproduce_refuses_a_bad_set_before_writing(tmp_path, capsys, item, words):
+  assert main(["reproduce", "--scale", "test", "--set", item, "--out", str(tmp_path / "r")]) == 2
+  err = capsys.readouterr().err.strip().splitlines()
+  assert len(err) == 1 and words in err[0]
+  assert not (tmp_path / "r").exists()
+
+
 def test_scales_are_data_with_train_and_eval_settings():
   from train.config import TrainConfig
   for name in SCALES:
