@@ -72,11 +72,15 @@ class LossWeights:
 UNGUIDED = LossWeights(w_og=30.0, w_ov=0.5, w_mv=0.5, w_mo=1.0)
 """Section 5.1, unguided training: goal, velocities and contact; no plan terms."""
 
-GUIDED_W_OG = 1.0
-"""The paper gives no w_og for guided training. The plan already ends at the goal, so the tracking terms
-carry the box there; a goal term as strong as the unguided one (30) would bring back the unguided local
-minimum (shoving the box straight at the riser). A small one (1/25 of w_oo*) keeps a pull toward the goal
-where the box has fallen behind the plan and the target has clamped at the plan's end."""
+GUIDED_W_OG = 0.0
+"""The paper lists the guided weights without w_og; we read that as 0, as the unguided list omits the plan
+terms. The plan ends at the goal, and the target clamps at the plan's last state, so the tracking terms carry
+the box there. A goal term is still settable (`TrainConfig.guided_w_og`). Measured (CPU, 2026-12-15, one
+seed, |B| = N = 32, dagger_stride = 8, 600 epochs, 16 G1 episodes): with w_og = 0 the policy had begun to
+pivot the box over the edge (mean angle off resting 0.29 rad, error 1.76 m); with w_og = 1 it pushed the box
+against the riser and stopped (0.07 rad, 1.75 m). A w_og of 1 also adds a near-constant ~2-4 (the squared
+distance to the goal) to a loss whose tracking part is ~0.1-0.5, which hides the tracking progress in the
+logged and validation losses."""
 
 GUIDED = LossWeights(w_og=GUIDED_W_OG, w_oo=25.0, w_mm=2.0, w_ov=0.125, w_mv=0.0, w_mo=0.0)
 """Section 5.1, guided training (w_og: see `GUIDED_W_OG`)."""

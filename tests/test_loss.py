@@ -76,7 +76,7 @@ def test_presets_switch_the_right_terms_on():
   assert (UNGUIDED.w_og, UNGUIDED.w_ov, UNGUIDED.w_mv, UNGUIDED.w_mo) == (30, 0.5, 0.5, 1)
   assert UNGUIDED.w_oo == UNGUIDED.w_mm == 0 and not UNGUIDED.uses_plan
   assert (GUIDED.w_oo, GUIDED.w_mm, GUIDED.w_ov, GUIDED.w_mv, GUIDED.w_mo) == (25, 2, 0.125, 0, 0)
-  assert GUIDED.w_og == GUIDED_W_OG and 0 < GUIDED.w_og < GUIDED.w_oo and GUIDED.uses_plan
+  assert GUIDED.w_og == GUIDED_W_OG == 0 and GUIDED.uses_plan
   # The sphere's angle is not tracked by default; the box's is.
   assert GUIDED.finger_angle_scale == UNGUIDED.finger_angle_scale == 0 and GUIDED.box_angle_scale == 1
   # One state whose every term is 1 (unit velocities, a unit gap, unit pose errors): L is Σ w_i.

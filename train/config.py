@@ -43,8 +43,8 @@ class TrainConfig(pydantic.BaseModel):
   # Table 2's MLP: random weights and biases, then multiplied by this (paper 5.1).
   init_scale: float = pydantic.Field(1.0, gt=0.0)
   normalize_observations: bool = False
-  # Eq. (1): the guided preset's goal weight (the paper gives none).
-  guided_w_og: float = pydantic.Field(1.0, ge=0.0)
+  # Eq. (1): the guided preset's goal weight (the paper lists none: 0; see loss.GUIDED_W_OG).
+  guided_w_og: float = pydantic.Field(0.0, ge=0.0)
   # Physics. float64 by default: in float32, MJX's gradients through a box landing on the floor with a
   # sideways velocity (as Algorithm 1's lifted samples do) come out NaN; in float64 they are finite.
   solver_iterations: int = pydantic.Field(6, ge=1)
