@@ -1,4 +1,4 @@
-"""`boxstep reproduce [--scale quick|paper|test] [--seeds K] --out results/DIR`: Table 3 and Figures 2-4.
+"""`boxstep reproduce [--scale quick|cpu|paper|test] [--seeds K] --out results/DIR`: Table 3 and Figures 2-4.
 
 Stages: plan (CMGMP) → train guided and unguided (per seed) → the two tracking baselines → evaluate every
 run from the same G1 validation states → table3.md / table3.json, fig2-4 PNGs, a video, reproduce.json.
@@ -10,6 +10,12 @@ run from the same G1 validation states → table3.md / table3.json, fig2-4 PNGs,
   DIR/table3.md, table3.json      Table 3 beside the paper's numbers
   DIR/fig2_final_positions.png, fig3_losses.png, fig4_timelapse.png, guided_rollout.{mp4|gif}
   DIR/reproduce.json              the command, the scale preset, hardware, wall time per stage
+
+`--resume` continues in an existing DIR: the plan is read from DIR/plan.npz, each run in DIR/runs/ continues
+from its latest checkpoint (`boxstep train --resume`; a finished run trains no more), a missing run is
+trained, and the later stages are redone. An interrupted reproduce loses only the epochs after each run's last
+checkpoint. Runs trained with `boxstep train` fit in too, under the names above, if their settings are the
+scale's (each run's resume refuses a different config or plan).
 """
 
 from __future__ import annotations
@@ -42,11 +48,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                  help="override a training config key of the scale, for both modes (repeatable), e.g. "
                       "--set time_budget_s=300")
   p.add_argument("--no-progress", action="store_true", help="no progress bars (a line every 25 epochs)")
+  p.add_argument("--resume", action="store_true",
+                 help="continue in an existing --out: resume its runs from their checkpoints, redo the rest")
 
 
-def check_out(out: Path) -> None:
+def check_out(out: Path, resume: bool = False) -> None:
+  if resume:
+    if not (out / "plan.npz").is_file():
+      raise BoxstepError(f"--out {out}: nothing to resume (no plan.npz there from an earlier reproduce)")
+    return
   if out.exists() and (not out.is_dir() or any(out.iterdir())):
-    raise BoxstepError(f"--out {out}: already exists and is not empty; choose another directory")
+    raise BoxstepError(f"--out {out}: already exists and is not empty; choose another directory "
+                       "(or --resume to continue it)")
   try:
     out.mkdir(parents=True, exist_ok=True)
     probe = out / ".probe"
@@ -130,6 +143,8 @@ def _command(args) -> str:
     parts += ["--set", item]
   if args.no_progress:
     parts.append("--no-progress")
+  if args.resume:
+    parts.append("--resume")
   return shlex.join(parts)
 
 
@@ -144,7 +159,12 @@ def run(args) -> int:
   scale["train"] = TrainConfig.create(overrides=args.set, **scale["train"]).model_dump(
       include=set(scale["train"]) | set_keys)
   out = Path(args.out)
-  check_out(out)
+  check_out(out, args.resume)
+  earlier = _read_record(out / "reproduce.json") if args.resume else None
+  if earlier is not None and (earlier.get("scale", {}).get("name"), earlier.get("scale", {}).get("seeds")) != (
+      scale["name"], scale["seeds"]):
+    raise BoxstepError(f"--resume: {out} holds a reproduce at scale {earlier['scale'].get('name')!r} with "
+                       f"{earlier['scale'].get('seeds')} seed(s), not {scale['name']!r} with {scale['seeds']}")
   t_all = time.perf_counter()
   stages = Stages(total=6)
   from eval.cli import quiet_orbax
@@ -161,20 +181,28 @@ def run(args) -> int:
   print(json.dumps({k: v for k, v in scale.items() if k != "name"}, sort_keys=True))
   record = {"command": _command(args), "argv": sys.argv, "cwd": os.getcwd(), "scale": scale, "hardware": hw,
             "devices": [str(d) for d in jax.devices()], "stage_wall_s": stages.seconds, "finished": False}
+  if earlier is not None:
+    # What the earlier invocations were, so the record says how the results came about.
+    record["earlier"] = earlier.get("earlier", []) + [{k: earlier.get(k) for k in ("command", "hardware",
+                                                                                     "stage_wall_s", "finished")}]
   _write_json(out / "reproduce.json", record)
 
   # 1. The plan.
-  stages.start("plan", f"planning with CMGMP (seed {scale['plan_seed']})")
-  from boxstep_brax.plan import save_plan
-  from planners.cmgmp import plan_motion
+  from boxstep_brax.plan import load_plan, save_plan
   from planners.draw import draw_plan
-  outcome = plan_motion(seed=scale["plan_seed"])
-  if not outcome.found:
-    raise BoxstepError(f"CMGMP found no plan with seed {scale['plan_seed']} (best {outcome.best_distance():.3f} "
-                       "m from the goal)")
-  plan = outcome.plan
-  save_plan(plan, out / "plan.npz")
-  draw_plan(plan, out / "plan.png")
+  if args.resume:
+    stages.start("plan", f"reading the plan of {out}")
+    plan = load_plan(out / "plan.npz")
+  else:
+    stages.start("plan", f"planning with CMGMP (seed {scale['plan_seed']})")
+    from planners.cmgmp import plan_motion
+    outcome = plan_motion(seed=scale["plan_seed"])
+    if not outcome.found:
+      raise BoxstepError(f"CMGMP found no plan with seed {scale['plan_seed']} (best "
+                         f"{outcome.best_distance():.3f} m from the goal)")
+    plan = outcome.plan
+    save_plan(plan, out / "plan.npz")
+    draw_plan(plan, out / "plan.png")
   print(f"      {len(plan)} states over {plan.t[-1]:.2f} s, {int(plan.relocation.sum())} relocations -> "
         f"{out / 'plan.npz'}")
 
@@ -206,7 +234,7 @@ def run(args) -> int:
                f"of {scale['eval']['horizon']} control steps")
   from eval.evaluate import evaluate_policy, run_report
   from train.checkpoints import load_policy
-  (out / "eval").mkdir()
+  (out / "eval").mkdir(exist_ok=True)
   evals = {"guided": [], "unguided": []}
   trajectories = {}
   for (mode, seed), run_dir in run_dirs.items():
@@ -274,11 +302,33 @@ def _train_one(plan, config, run_dir: Path, no_progress: bool) -> list[dict]:
       val = f", validation {row['validation_loss']:.4g}" if "validation_loss" in row else ""
       print(f"      {label} epoch {epoch}: loss {row['loss']:.4g}{val}", flush=True)
 
+  resume = (run_dir / "config.json").is_file()
+  if resume:
+    from train.checkpoints import checkpoint_steps
+    bar.update(max(checkpoint_steps(run_dir)["latest"], default=-1) + 1)
   try:
-    _, _, metrics = train(plan=plan, config=config, progress_fn=progress, checkpoint_dir=run_dir)
+    train(plan=plan, config=config, progress_fn=progress, checkpoint_dir=run_dir, resume=resume)
   finally:
     bar.close()
-  return metrics["history"]
+  # The run's whole log, the epochs of earlier invocations included.
+  return list(_metrics_rows(run_dir))
+
+
+def _metrics_rows(run_dir: Path):
+  path = run_dir / "metrics.jsonl"
+  if path.is_file():
+    for line in path.read_text().splitlines():
+      if line.strip():
+        yield json.loads(line)
+
+
+def _read_record(path: Path) -> dict | None:
+  if not path.is_file():
+    return None
+  try:
+    return json.loads(path.read_text())
+  except json.JSONDecodeError:
+    raise BoxstepError(f"{path}: not valid JSON; cannot resume from it") from None
 
 
 def _write_json(path: Path, data) -> None:

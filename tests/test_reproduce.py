@@ -5,6 +5,7 @@ when both run in one session.
 """
 
 import json
+import shutil
 
 import pytest
 
@@ -56,6 +57,34 @@ def test_reproduce_json_records_command_hardware_scale_and_stage_times(results):
   assert r["scale"]["train"] == SCALES["test"]["train"]
   assert set(r["stage_wall_s"]) == {"plan", "train", "baselines", "evaluate", "table", "figures"}
   assert all(v >= 0 for v in r["stage_wall_s"].values())
+
+
+def test_resume_trains_what_is_missing_and_redoes_the_rest(results, tmp_path):
+  out = tmp_path / "r"
+  shutil.copytree(results, out)
+  shutil.rmtree(out / "runs" / "unguided_s0")  # as if killed before the unguided run began
+  (out / "table3.md").unlink()
+  guided_log = (out / "runs" / "guided_s0" / "metrics.jsonl").read_bytes()
+  assert main(["reproduce", "--scale", "test", "--out", str(out), "--no-progress", "--resume"]) == 0
+  assert (out / "runs" / "guided_s0" / "metrics.jsonl").read_bytes() == guided_log  # finished: not retrained
+  rows = (out / "runs" / "unguided_s0" / "metrics.jsonl").read_text().splitlines()
+  assert [json.loads(r)["epoch"] for r in rows] == list(range(SCALES["test"]["train"]["epochs"]))
+  assert (out / "table3.md").is_file()
+  r = json.loads((out / "reproduce.json").read_text())
+  assert r["finished"] and r["command"].endswith("--resume")
+  assert r["earlier"][0]["command"].startswith("boxstep reproduce --scale test") and r["earlier"][0]["finished"]
+
+
+@pytest.mark.parametrize("extra, words", [([], "nothing to resume"), (["--seeds", "2"], "not 'test' with 2")])
+def test_resume_refuses_what_it_cannot_continue(results, tmp_path, capsys, extra, words):
+  out = tmp_path / "r"
+  if extra:
+    shutil.copytree(results, out)
+  else:
+    out.mkdir()
+  assert main(["reproduce", "--scale", "test", "--out", str(out), "--resume", *extra]) == 2
+  err = capsys.readouterr().err.strip().splitlines()
+  assert len(err) == 1 and words in err[0]
 
 
 def test_reproduce_refuses_a_non_empty_out(tmp_path, capsys):
