@@ -8,8 +8,12 @@ evaluation settings. Seeds default to `seeds`; `--seeds K` replaces it.
          One Newton iteration per simulator step instead of 6: it compiles faster, and the physics of sliding
          contact is off at K = 1 (see README, "Physics that is right and differentiable") — its numbers say
          nothing about the method.
-- quick: CPU-sized: small batches, 150 epochs; a first look at the gap. Measured on 2 idle cores
-         (2026-12-15): 9.8 min in all, 8.6 of them training; 19.7 min on cores shared with other jobs.
+- quick: CPU-sized: small batches, 150 epochs; a first look at the gap, not a trained policy. Measured on 2
+         idle cores (2026-12-15, before dagger_stride): 9.8 min in all, 8.6 of them training.
+         dagger_stride = 8: a DAgger batch of 32 states spans 256 control steps (5 s), so that DAgger reaches
+         the states past the riser (train/reset.py).
+- cpu:   the same batches, 3000 epochs (about an hour per mode on 2 cores): on CPU (2026-12-15) guided training
+         needed ~1500 epochs before its policy pivoted the box onto the step; see results/.
 - paper: GPU-sized: the batch and epochs of a real run, three seeds (Table 3's mean ± std over seeds).
 """
 
@@ -31,7 +35,16 @@ SCALES: dict[str, dict] = {
     },
     "quick": {
         "train": {"batch_size": 32, "horizon": 32, "epochs": 150, "validation_size": 16, "validation_every": 10,
-                  "checkpoint_every": 25},
+                  "checkpoint_every": 25, "dagger_stride": 8},
+        "seeds": 1,
+        "eval": {"episodes": 16, "horizon": 750, "seed": 0},
+        "baseline": {"settle_steps": 150},
+        "plan_seed": 0,
+        "video": {"every": 5, "width": 480, "height": 270, "fps": 10},
+    },
+    "cpu": {
+        "train": {"batch_size": 32, "horizon": 32, "epochs": 3000, "validation_size": 16, "validation_every": 10,
+                  "checkpoint_every": 100, "dagger_stride": 8},
         "seeds": 1,
         "eval": {"episodes": 16, "horizon": 750, "seed": 0},
         "baseline": {"settle_steps": 150},
