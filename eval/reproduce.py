@@ -41,7 +41,8 @@ COLUMNS = (("cmgmp_relocation", "CMGMP, EE relocation"), ("cmgmp_no_relocation",
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
   p.add_argument("--scale", default="quick", choices=list(SCALES),
-                 help="preset: test (CI smoke test, ~5 min), quick (CPU, ~10 min), paper (GPU); default quick")
+                 help="preset: test (CI smoke test, ~5 min), quick (CPU, ~10 min), cpu (CPU, ~2 h), paper (GPU); "
+                      "default quick")
   p.add_argument("--seeds", type=int, help="training seeds per mode (default: the scale's)")
   p.add_argument("--out", required=True, help="results directory to create (must not exist or be empty)")
   p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",

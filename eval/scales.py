@@ -42,15 +42,6 @@ SCALES: dict[str, dict] = {
         "plan_seed": 0,
         "video": {"every": 5, "width": 480, "height": 270, "fps": 10},
     },
-    "cpu": {
-        "train": {"batch_size": 32, "horizon": 32, "epochs": 3000, "validation_size": 16, "validation_every": 10,
-                  "checkpoint_every": 100, "dagger_stride": 8},
-        "seeds": 1,
-        "eval": {"episodes": 16, "horizon": 750, "seed": 0},
-        "baseline": {"settle_steps": 150},
-        "plan_seed": 0,
-        "video": {"every": 5, "width": 480, "height": 270, "fps": 10},
-    },
     "paper": {
         "train": {"batch_size": 1024, "horizon": 64, "epochs": 1500, "validation_size": 128,
                   "validation_every": 10, "checkpoint_every": 100},
@@ -61,6 +52,10 @@ SCALES: dict[str, dict] = {
         "video": {"every": 2, "width": 640, "height": 360, "fps": 25},
     },
 }
+
+# The quick scale run longer.
+SCALES["cpu"] = dict(copy.deepcopy(SCALES["quick"]),
+                     train=dict(SCALES["quick"]["train"], epochs=3000, checkpoint_every=100))
 
 
 def get_scale(name: str, seeds: int | None = None) -> dict:
