@@ -12,8 +12,9 @@ evaluation settings. Seeds default to `seeds`; `--seeds K` replaces it.
          idle cores (2026-12-15, before dagger_stride): 9.8 min in all, 8.6 of them training.
          dagger_stride = 8: a DAgger batch of 32 states spans 256 control steps (5 s), so that DAgger reaches
          the states past the riser (train/reset.py).
-- cpu:   the same batches, 3000 epochs (about an hour per mode on 2 cores): on CPU (2026-12-15) guided training
-         needed ~1500 epochs before its policy pivoted the box onto the step; see results/.
+- cpu:   the same batches, 3000 epochs. Measured (2026-12-15, 2 cores): guided 76 min of training on cores
+         shared with a second run, unguided ~0.85 s an epoch alone (~43 min for 3000). Guided training needed
+         ~1500 epochs before its policy pivoted the box onto the step; see results/cpu-2026-12-15.
 - paper: GPU-sized: the batch and epochs of a real run, three seeds (Table 3's mean ± std over seeds).
 """
 

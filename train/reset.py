@@ -15,8 +15,9 @@ Two knobs stretch or split the rollout (both 1 in the paper's Algorithm 2, the d
   would never visit the states past the first obstacle that the current policy reaches; S = 8 makes 32
   states span 5 s. Trimming still cuts at the first bad state of the full-rate rollout.
 - `rollouts` R: R independent rollouts (R start states), each giving |B|/R states. A single rollout of
-  |B|·S steps is a sequential scan of one environment, which leaves a GPU idle at a large |B| (1024 steps
-  take longer than the batched training rollout); R rollouts run side by side in |B|·S/R steps.
+  |B|·S steps is a sequential scan of one environment; at a large |B| on a GPU it is expected to cost more
+  wall time than the batched training rollout (not yet measured: no GPU run has used it). R rollouts run side
+  by side in |B|·S/R steps.
 """
 
 from __future__ import annotations
