@@ -312,15 +312,8 @@ def _train_one(plan, config, run_dir: Path, no_progress: bool) -> list[dict]:
   finally:
     bar.close()
   # The run's whole log, the epochs of earlier invocations included.
-  return list(_metrics_rows(run_dir))
-
-
-def _metrics_rows(run_dir: Path):
-  path = run_dir / "metrics.jsonl"
-  if path.is_file():
-    for line in path.read_text().splitlines():
-      if line.strip():
-        yield json.loads(line)
+  from train.checkpoints import read_metrics
+  return read_metrics(run_dir)
 
 
 def _read_record(path: Path) -> dict | None:

@@ -36,9 +36,10 @@ TINY = {
     # same plan (CMGMP seed 0) the guided trainer is the program tests/test_eval.py compiles.
     "02_train": ({"BATCH_SIZE": 4, "HORIZON": 4, "EPOCHS": 3, "VALIDATION_SIZE": 4, "VALIDATION_EVERY": 2,
                   "CHECKPOINT_EVERY": 2, "SOLVER_ITERATIONS": 1, "PLOT_EVERY": 1, "ROLLOUT_STEPS": 20}, 900),
-    # The evaluation settings of the test scale (2 episodes of 20 steps), as tests/test_eval.py uses them.
-    "03_evaluate": ({"FALLBACK_SCALE": "test", "EPISODES": 2, "HORIZON": 20, "SETTLE_STEPS": 10, "VIDEO_EVERY": 2,
-                     "VIDEO_SIZE": (320, 180), "VIDEO_FPS": 25}, 600),
+    # The evaluation settings of the test scale (2 episodes of 20 steps), as tests/test_eval.py uses them. The
+    # reproductions committed under results/ stay out of it: 03 evaluates what 02 trained, or trains its own.
+    "03_evaluate": ({"LOOK_IN_RESULTS": False, "FALLBACK_SCALE": "test", "EPISODES": 2, "HORIZON": 20,
+                     "SETTLE_STEPS": 10, "VIDEO_EVERY": 2, "VIDEO_SIZE": (320, 180), "VIDEO_FPS": 25}, 600),
 }
 
 
@@ -154,6 +155,8 @@ def test_03_evaluate_runs_alone(tmp_path):
   """Without a plan or runs, notebook 03 plans, trains a pair at the test scale and evaluates it. The test
   scale's trainer settings are those of 02's tiny run above, so its compiles come from the cache."""
   nb, seconds = run_notebook("03_evaluate", tmp_path, label="03_evaluate_alone")
+  assert "no trained runs found" in "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code"
+                                             for o in c.get("outputs", []) if o.output_type == "stream")
   assert (tmp_path / "plan.npz").is_file()
   for mode in ("guided", "unguided"):
     assert (tmp_path / "runs" / mode / "checkpoints" / "latest").is_dir(), mode

@@ -200,6 +200,30 @@ def test_a_spent_time_budget_ends_the_run_like_its_last_epoch(tiny_run, plan, tm
   assert json.loads((out / "config.json").read_text())["time_budget_s"] is None
 
 
+def test_resume_compares_only_what_an_epoch_computes_from(plan, tmp_path):
+  unguided = TrainConfig(mode="unguided", batch_size=4, horizon=4, guided_w_og=1.0)
+  checkpoints.RunDirectory(tmp_path / "u", unguided, plan)
+  # The unguided loss does not read the guided goal weight; run-length settings may change.
+  checkpoints.RunDirectory(tmp_path / "u", unguided.model_copy(update={"guided_w_og": 0.0, "epochs": 9}), plan,
+                           resume=True)
+  guided = unguided.model_copy(update={"mode": "guided"})
+  checkpoints.RunDirectory(tmp_path / "g", guided, plan)
+  with pytest.raises(BoxstepError, match=r"different config \(guided_w_og\)"):
+    checkpoints.RunDirectory(tmp_path / "g", guided.model_copy(update={"guided_w_og": 0.0}), plan, resume=True)
+  cosine = guided.model_copy(update={"lr_schedule": "cosine"})
+  assert "epochs" in cosine.epoch_settings() and "epochs" not in guided.epoch_settings()
+  assert "guided_w_og" not in unguided.epoch_settings() and "time_budget_s" not in guided.epoch_settings()
+
+
+def test_metrics_log_read_back_drops_only_a_last_line_cut_short(tmp_path):
+  (tmp_path / "metrics.jsonl").write_text('{"epoch": 0}\n{"epoch": 1}\n{"epo')  # killed mid-write
+  assert checkpoints.read_metrics(tmp_path) == [{"epoch": 0}, {"epoch": 1}]
+  (tmp_path / "metrics.jsonl").write_text('{"epoch": 0}\n{"epo\n{"epoch": 2}\n')
+  with pytest.raises(BoxstepError, match="line 2 is not valid JSON"):
+    checkpoints.read_metrics(tmp_path)
+  assert checkpoints.read_metrics(tmp_path / "none") == []
+
+
 def test_existing_run_is_not_overwritten(tiny_run, plan):
   out, config, _, _ = tiny_run
   before = (out / "metrics.jsonl").read_bytes()

@@ -26,9 +26,10 @@ import orbax.checkpoint as ocp
 
 from boxstep_brax.errors import BoxstepError
 from boxstep_brax.plan import Plan, load_plan, save_plan
-from train.config import RUN_ONLY_FIELDS, TrainConfig
+from train.config import TrainConfig
 
 LATEST, BEST = "latest", "best"
+_ABSENT = object()  # a setting one of two configs leaves out
 
 
 def _manager(path: Path, keep: int, best: bool) -> ocp.CheckpointManager:
@@ -42,6 +43,24 @@ def _tree(state, epoch: int) -> dict[str, Any]:
   return {"state": state, "epoch": np.asarray(epoch, dtype=np.int64)}
 
 
+def read_metrics(run_dir: str | os.PathLike) -> list[dict]:
+  """The rows of a run's metrics.jsonl (none if it has none yet). A last line cut short by a kill mid-write
+  is dropped; a broken line before it is an error."""
+  path = Path(run_dir) / "metrics.jsonl"
+  if not path.is_file():
+    return []
+  rows = []
+  lines = [line for line in path.read_text().splitlines() if line.strip()]
+  for i, line in enumerate(lines):
+    try:
+      rows.append(json.loads(line))
+    except json.JSONDecodeError:
+      if i == len(lines) - 1:
+        break
+      raise BoxstepError(f"{path}: line {i + 1} is not valid JSON") from None
+  return rows
+
+
 class RunDirectory:
   def __init__(self, path: str | os.PathLike, config: TrainConfig, plan: Plan, resume: bool = False):
     self.path = Path(path)
@@ -50,9 +69,8 @@ class RunDirectory:
       if not (self.path / "config.json").is_file():
         raise BoxstepError(f"{self.path}: nothing to resume (no run there)")
       saved = TrainConfig.validated(json.loads((self.path / "config.json").read_text()))
-      # A cosine schedule decays over `epochs`; anything else may grow or shrink the run.
-      may_change = RUN_ONLY_FIELDS - ({"epochs"} if saved.lr_schedule == "cosine" else set())
-      changed = [k for k, v in saved.model_dump().items() if config.model_dump()[k] != v and k not in may_change]
+      before, now = saved.epoch_settings(), config.epoch_settings()
+      changed = sorted(k for k in before.keys() | now.keys() if before.get(k, _ABSENT) != now.get(k, _ABSENT))
       if changed:
         raise BoxstepError(f"{self.path}: --resume with a different config ({', '.join(changed)})")
       saved_plan = load_plan(self.path / "plan.npz")
@@ -113,19 +131,7 @@ class RunDirectory:
     self._log_tb(row)
 
   def read_metrics(self) -> list[dict]:
-    path = self.path / "metrics.jsonl"
-    if not path.is_file():
-      return []
-    rows = []
-    lines = [line for line in path.read_text().splitlines() if line.strip()]
-    for i, line in enumerate(lines):
-      try:
-        rows.append(json.loads(line))
-      except json.JSONDecodeError:
-        if i == len(lines) - 1:  # a line cut short by a crash mid-write
-          break
-        raise BoxstepError(f"{path}: line {i + 1} is not valid JSON") from None
-    return rows
+    return read_metrics(self.path)
 
   def _truncate_metrics(self, epoch: int) -> None:
     rows = [r for r in self.read_metrics() if r["epoch"] <= epoch]

@@ -103,6 +103,17 @@ class TrainConfig(pydantic.BaseModel):
       raise ValueError(f"dagger_rollouts={self.dagger_rollouts} must divide batch_size={self.batch_size}")
     return self
 
+  def epoch_settings(self) -> dict[str, Any]:
+    """The settings an epoch computes from: trainers that agree on these share compiled functions, and
+    `--resume` refuses a change to them. Left out: RUN_ONLY_FIELDS (but a cosine schedule decays over
+    `epochs`, so it stays) and, in unguided mode, `guided_w_og`, which only the guided loss reads."""
+    skip = set(RUN_ONLY_FIELDS)
+    if self.lr_schedule == "cosine":
+      skip.discard("epochs")
+    if self.mode == "unguided":
+      skip.add("guided_w_og")
+    return {k: v for k, v in self.model_dump().items() if k not in skip}
+
   def to_json(self) -> str:
     return json.dumps(self.model_dump(), indent=2, sort_keys=True)
 

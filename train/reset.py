@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jp
 
 from boxstep_brax.geometry import state_gap
-from boxstep_brax.sampler import sample_batch, sample_state
+from boxstep_brax.sampler import sample_batch
 from boxstep_brax.task import TaskSpec
 
 MAX_BOX_SPEED = 4.0  # Algorithm 3: ẋ_o > 4 ends the trajectory
@@ -66,7 +66,7 @@ def dagger_batch(key, env, policy, interval_g, n: int, task: TaskSpec, stride: i
     raise ValueError(f"dagger_batch: n={n} is not a multiple of rollouts={rollouts}")
   per = n // rollouts
   k_start, k_fill = jax.random.split(key)
-  x0 = jax.vmap(lambda k: sample_state(k, interval_g, task))(jax.random.split(k_start, rollouts))
+  x0 = sample_batch(k_start, interval_g, rollouts, task)
   visited = jax.vmap(lambda x: policy_rollout(env, policy, x, per * stride))(x0)  # (R, per·S, 12)
   full_kept = jax.vmap(lambda v: trim_length(v, interval_g, task))(visited)
   # State j·S + S − 1 of the full-rate rollout is kept if it comes before the first trimmed state.

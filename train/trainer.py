@@ -41,7 +41,7 @@ from boxstep_brax.plan import Plan
 from boxstep_brax.reward import PlanRewardWrapper
 from boxstep_brax.sampler import sample_states, sampling_regions
 from train import checkpoints, networks
-from train.config import RUN_ONLY_FIELDS, TrainConfig
+from train.config import TrainConfig
 from train.reset import dagger_batch, region_batch
 
 VALIDATION_SEED_OFFSET = 1_000_003  # validation states come from their own fixed stream
@@ -220,8 +220,7 @@ def plan_fingerprint(plan: Plan) -> str:
 
 def get_trainer(plan: Plan, config: TrainConfig) -> Trainer:
   """A Trainer for (plan, config), reused when only run-length settings differ (saves recompiles)."""
-  exclude = set(RUN_ONLY_FIELDS) - ({"epochs"} if config.lr_schedule == "cosine" else set())
-  key = (plan_fingerprint(plan), config.model_dump_json(exclude=exclude), bool(jax.config.jax_enable_x64),
+  key = (plan_fingerprint(plan), json.dumps(config.epoch_settings(), sort_keys=True), bool(jax.config.jax_enable_x64),
          tuple(jax.local_devices()))
   if key not in _TRAINERS:
     _TRAINERS[key] = Trainer(plan, config)
