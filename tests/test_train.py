@@ -1,7 +1,10 @@
 """The trainer: Algorithm 3 trimming, DAgger batches, a short real run, checkpoints, resume, devices."""
 
+import contextlib
 import json
+import logging
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -166,19 +169,40 @@ def test_checkpoint_restores_identical_parameters(tiny_run):
   assert networks.parameter_count(restored) == networks.TABLE2_PARAMETERS
 
 
+@contextlib.contextmanager
+def compiles_logged():
+  """Collects the names of the functions JAX compiles inside the block (JAX's `jax_log_compiles` flag)."""
+  names = []
+
+  class Record(logging.Handler):
+    def emit(self, record):
+      found = re.match(r"Compiling (\S+) with global shapes", record.getMessage())
+      if found:
+        names.append(found.group(1))
+
+  handler, logger = Record(), logging.getLogger("jax")
+  logger.addHandler(handler)
+  try:
+    with jax.log_compiles(True):
+      yield names
+  finally:
+    logger.removeHandler(handler)
+
+
 def test_interrupted_and_resumed_equals_uninterrupted(tiny_run, plan, tmp_path):
   _, config, params, _ = tiny_run
   out = tmp_path / "resumed"
-  train(plan=plan, config=config, checkpoint_dir=out, stop_after=3)   # checkpoint at epoch 1; epoch 2 lost
-  assert checkpoints.checkpoint_steps(out)["latest"] == [1]
-  _, resumed, _ = train(plan=plan, config=config, checkpoint_dir=out, resume=True)
+  with compiles_logged() as compiled:
+    train(plan=plan, config=config, checkpoint_dir=out, stop_after=3)   # checkpoint at epoch 1; epoch 2 lost
+    assert checkpoints.checkpoint_steps(out)["latest"] == [1]
+    _, resumed, _ = train(plan=plan, config=config, checkpoint_dir=out, resume=True)
   for a, b in zip(jax.tree_util.tree_leaves(resumed["policy"]), jax.tree_util.tree_leaves(params["policy"])):
     np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-6, atol=1e-9)
   rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
   assert [r["epoch"] for r in rows] == list(range(config.epochs))  # the lost epoch 2 logged once
-  # One compiled epoch function for fresh, restored, DAgger and sampled epochs alike: no recompiles.
-  with jax.enable_x64(config.float64):
-    assert get_trainer(plan, config).epoch_step._cache_size() == 1
+  # One compiled epoch function for fresh, restored, DAgger and sampled epochs alike: tiny_run compiled it,
+  # and neither the interrupted run nor its resume compiles it again.
+  assert "jit(_epoch_step)" not in compiled, compiled
 
 
 def test_a_spent_time_budget_ends_the_run_like_its_last_epoch(tiny_run, plan, tmp_path):
