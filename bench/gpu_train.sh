@@ -5,7 +5,7 @@
 # Here, first: ../shared/tools/device-wheels.sh pydantic==2.14.4 pydantic-core==2.50.5 annotated-types==0.8.0 \
 #   typing-inspection==0.4.5 qpsolvers==4.13.0 clarabel==0.11.1
 # Then a device call carrying .whl and .gpu_carry (made by unpacking the last call's files, see below):
-#   bash bench/gpu_train.sh MODE NAME TIME_BUDGET_S EPISODES [KEY=VALUE ...]
+#   [TRAIN_TIMEOUT_S=480] bash bench/gpu_train.sh MODE NAME TIME_BUDGET_S EPISODES [KEY=VALUE ...]
 # It trains `boxstep train --mode MODE --out runs/NAME` at the paper scale's settings plus the KEY=VALUE
 # overrides, for TIME_BUDGET_S seconds (compilation included), then `boxstep eval` on EPISODES G1 states.
 # $OUT receives (at most 8 files come back): gpu.txt, train.log, eval_best.json, eval_latest.json,
@@ -32,7 +32,7 @@ sets=(--config /tmp/paper_train.json --set checkpoint_every=25 --set "time_budge
 for kv in "$@"; do sets+=(--set "$kv"); done
 start=$(date +%s)
 [ -f plans/box_step.npz ] || python3 -m boxstep.cli plan --seed 0 --out plans/box_step.npz | tail -2
-timeout -s INT 480 python3 -m boxstep.cli train --mode "$mode" --plan plans/box_step.npz --out "runs/$name" --no-progress \
+timeout -s INT "${TRAIN_TIMEOUT_S:-480}" python3 -m boxstep.cli train --mode "$mode" --plan plans/box_step.npz --out "runs/$name" --no-progress \
   "${sets[@]}" "${resume[@]}" 2>&1 | grep -v -i -E "warn|warp" | tee "$OUT/train.log"
 echo "train rc ${PIPESTATUS[0]}, $(( $(date +%s) - start )) s" | tee -a "$OUT/train.log"
 for ck in best latest; do
