@@ -28,10 +28,11 @@ fi
 # often than the paper scale's every 100 epochs, as one call trains a few hundred.
 python3 -c "import json; from eval.scales import get_scale; print(json.dumps(get_scale('paper')['train']))" \
   > /tmp/paper_train.json || exit
+plan_seed=$(python3 -c "from eval.scales import get_scale; print(get_scale('paper')['plan_seed'])") || exit
 sets=(--config /tmp/paper_train.json --set checkpoint_every=25 --set "time_budget_s=$budget")
 for kv in "$@"; do sets+=(--set "$kv"); done
 start=$(date +%s)
-[ -f plans/box_step.npz ] || python3 -m boxstep.cli plan --seed 0 --out plans/box_step.npz | tail -2
+[ -f plans/box_step.npz ] || python3 -m boxstep.cli plan --seed "$plan_seed" --out plans/box_step.npz | tail -2
 timeout -s INT "${TRAIN_TIMEOUT_S:-480}" python3 -m boxstep.cli train --mode "$mode" --plan plans/box_step.npz --out "runs/$name" --no-progress \
   "${sets[@]}" "${resume[@]}" 2>&1 | grep -v -i -E "warn|warp" | tee "$OUT/train.log"
 echo "train rc ${PIPESTATUS[0]}, $(( $(date +%s) - start )) s" | tee -a "$OUT/train.log"

@@ -12,16 +12,19 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import matplotlib
 import numpy as np
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from eval.figures import _pyplot, _save, smooth, smoothing_window  # noqa: E402
+from eval.figures import smooth, smoothing_window  # noqa: E402
 from train.checkpoints import read_metrics  # noqa: E402
 
 
 def main(out: str, runs: list[str]) -> None:
-  plt = _pyplot()
   fig, (ax_val, ax_grad) = plt.subplots(1, 2, figsize=(12, 3.6))
   for item in runs:
     label, _, run_dir = item.partition("=")
@@ -41,7 +44,8 @@ def main(out: str, runs: list[str]) -> None:
     ax.set_xlabel("epoch")
     ax.set_title(name, fontsize=10)
     ax.legend(fontsize=8)
-  _save(fig, out)
+  fig.tight_layout()
+  fig.savefig(out, dpi=110)
   print(out)
 
 
