@@ -27,11 +27,11 @@ def measure(k: int, batch: int, horizon: int, float64: bool, plan_file: str | No
   import jax
 
   from boxstep_brax.plan import load_plan
-  from planners.cmgmp import plan_motion
+  from planners.cmgmp import default_plan
   from train.config import TrainConfig
   from train.trainer import Trainer
 
-  plan = load_plan(plan_file) if plan_file else plan_motion(seed=0).plan
+  plan = load_plan(plan_file) if plan_file else default_plan().plan
   config = TrainConfig(batch_size=batch, horizon=horizon, validation_size=batch, solver_iterations=k,
                        float64=float64)
   with jax.enable_x64(float64):

@@ -5,7 +5,7 @@
 # Here, first: ../shared/tools/device-wheels.sh pydantic==2.14.4 pydantic-core==2.50.5 annotated-types==0.8.0 \
 #   typing-inspection==0.4.5 qpsolvers==4.13.0 clarabel==0.11.1
 # Then a device call carrying .whl and .gpu_carry (made by unpacking the last call's files, see below):
-#   [TRAIN_TIMEOUT_S=480] bash bench/gpu_train.sh MODE NAME TIME_BUDGET_S EPISODES [KEY=VALUE ...]
+#   [TRAIN_TIMEOUT_S=480] [PLAN_SEED=S] [ENV_BENCH_S=SECONDS] bash bench/gpu_train.sh MODE NAME TIME_BUDGET_S EPISODES [KEY=VALUE ...]
 # It trains `boxstep train --mode MODE --out runs/NAME` at the paper scale's settings plus the KEY=VALUE
 # overrides, for TIME_BUDGET_S seconds (compilation included), then `boxstep eval` on EPISODES G1 states.
 # $OUT receives (at most 8 files come back): gpu.txt, train.log, eval_best.json, eval_latest.json,
@@ -28,11 +28,13 @@ fi
 # often than the paper scale's every 100 epochs, as one call trains a few hundred.
 python3 -c "import json; from eval.scales import get_scale; print(json.dumps(get_scale('paper')['train']))" \
   > /tmp/paper_train.json || exit
-plan_seed=$(python3 -c "from eval.scales import get_scale; print(get_scale('paper')['plan_seed'])") || exit
+read -r scale_seed plan_tries < <(python3 -c "from eval.scales import get_scale; s = get_scale('paper'); \
+print(s['plan_seed'], s['plan_tries'])") || exit
+plan_seed=${PLAN_SEED:-$scale_seed}
 sets=(--config /tmp/paper_train.json --set checkpoint_every=25 --set "time_budget_s=$budget")
 for kv in "$@"; do sets+=(--set "$kv"); done
 start=$(date +%s)
-[ -f plans/box_step.npz ] || python3 -m boxstep.cli plan --seed "$plan_seed" --out plans/box_step.npz | tail -2
+[ -f plans/box_step.npz ] || python3 -m boxstep.cli plan --seed "$plan_seed" --tries "$plan_tries" --out plans/box_step.npz | tail -2
 timeout -s INT "${TRAIN_TIMEOUT_S:-480}" python3 -m boxstep.cli train --mode "$mode" --plan plans/box_step.npz --out "runs/$name" --no-progress \
   "${sets[@]}" "${resume[@]}" 2>&1 | grep -v -i -E "warn|warp" | tee "$OUT/train.log"
 echo "train rc ${PIPESTATUS[0]}, $(( $(date +%s) - start )) s" | tee -a "$OUT/train.log"
@@ -43,4 +45,8 @@ done
 echo "all $(( $(date +%s) - start )) s" | tee -a "$OUT/train.log"
 tar czf "$OUT/$name.tgz" -C runs "$name"
 tar czf "$OUT/jax_cache.tgz" -C /tmp/jax_cache .
+if [ -n "$ENV_BENCH_S" ]; then  # the env throughput benchmark too (issue 8), in what time is left
+  (cd bench && timeout "$ENV_BENCH_S" python3 env_bench.py --batch 4096 --steps 50 --solver-iterations 6 \
+    && cp results.jsonl "$OUT/bench_results.jsonl") 2>&1 | grep -v -i -E "warn|warp" | tail -8 | tee -a "$OUT/train.log"
+fi
 ls -la "$OUT"

@@ -195,16 +195,18 @@ def run(args) -> int:
     stages.start("plan", f"reading the plan of {out}")
     plan = load_plan(out / "plan.npz")
   else:
-    stages.start("plan", f"planning with CMGMP (seed {scale['plan_seed']})")
-    from planners.cmgmp import plan_motion
-    outcome = plan_motion(seed=scale["plan_seed"])
+    seeds = list(range(scale["plan_seed"], scale["plan_seed"] + scale["plan_tries"]))
+    stages.start("plan", f"planning with CMGMP (seeds {seeds[0]}-{seeds[-1]}, the fewest relocations kept)")
+    from planners.cmgmp import plan_fewest_relocations
+    outcome, _ = plan_fewest_relocations(seeds=seeds)
     if not outcome.found:
-      raise BoxstepError(f"CMGMP found no plan with seed {scale['plan_seed']} (best "
+      raise BoxstepError(f"CMGMP found no plan with seeds {seeds[0]}-{seeds[-1]} (best of seed {seeds[0]}: "
                          f"{outcome.best_distance():.3f} m from the goal)")
     plan = outcome.plan
     save_plan(plan, out / "plan.npz")
     draw_plan(plan, out / "plan.png")
-  print(f"      {len(plan)} states over {plan.t[-1]:.2f} s, {int(plan.relocation.sum())} relocations -> "
+  print(f"      seed {plan.seed}: {len(plan)} states over {plan.t[-1]:.2f} s, "
+        f"{int(plan.relocation.sum())} relocations -> "
         f"{out / 'plan.npz'}")
 
   # 2. Training.

@@ -32,6 +32,7 @@ SCALES: dict[str, dict] = {
         "eval": {"episodes": 2, "horizon": 20, "seed": 0},
         "baseline": {"settle_steps": 10},
         "plan_seed": 0,
+        "plan_tries": 4,
         "video": {"every": 2, "width": 320, "height": 180, "fps": 25},
     },
     "quick": {
@@ -41,6 +42,7 @@ SCALES: dict[str, dict] = {
         "eval": {"episodes": 16, "horizon": 750, "seed": 0},
         "baseline": {"settle_steps": 150},
         "plan_seed": 0,
+        "plan_tries": 4,
         "video": {"every": 5, "width": 480, "height": 270, "fps": 10},
     },
     "paper": {
@@ -50,6 +52,7 @@ SCALES: dict[str, dict] = {
         "eval": {"episodes": 128, "horizon": 750, "seed": 0},
         "baseline": {"settle_steps": 150},
         "plan_seed": 0,
+        "plan_tries": 4,
         "video": {"every": 2, "width": 640, "height": 360, "fps": 25},
     },
 }

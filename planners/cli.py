@@ -18,9 +18,13 @@ DEFAULT_OUT = "plans/box_step.npz"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+  from planners.cmgmp import DEFAULT_TRIES
   from planners.params import PlannerParams
 
-  p.add_argument("--seed", type=int, default=0, help="random seed of the search (default 0)")
+  p.add_argument("--seed", type=int, default=0, help="random seed of the first search (default 0)")
+  p.add_argument("--tries", type=int, default=DEFAULT_TRIES,
+                 help=f"searches with seeds SEED, SEED+1, ...; keeps the plan with the fewest finger "
+                 f"relocations, the earliest seed among equals (default {DEFAULT_TRIES})")
   p.add_argument("--out", default=DEFAULT_OUT, help=f"plan file to write (default {DEFAULT_OUT}); "
                  "the picture goes next to it with the suffix .png")
   p.add_argument("--max-samples", type=int, default=PlannerParams.max_samples,
@@ -81,6 +85,8 @@ def run(args) -> int:
 
   if args.seed < 0:
     raise BoxstepError(f"--seed must be a non-negative integer, got {args.seed}")
+  if args.tries < 1:
+    raise BoxstepError(f"--tries must be at least 1, got {args.tries}")
   if args.max_samples < 1:
     raise BoxstepError(f"--max-samples must be at least 1, got {args.max_samples}")
   out = Path(args.out)
@@ -97,26 +103,30 @@ def run(args) -> int:
 
   from boxstep_brax.plan import save_plan
   from planners.check import check_plan
-  from planners.cmgmp import plan_motion
+  from planners.cmgmp import plan_fewest_relocations
   from planners.draw import draw_plan
 
-  bar = tqdm(total=params.max_samples, desc="CMGMP", unit="sample", file=sys.stderr,
+  seeds = list(range(args.seed, args.seed + args.tries))
+  bar = tqdm(total=params.max_samples * len(seeds), desc="CMGMP", unit="sample", file=sys.stderr,
              disable=args.no_progress, leave=False)
 
-  def progress(done: int, best: float) -> None:
-    bar.update(done - bar.n)
-    bar.set_postfix_str(f"best {best:.3f} m from goal", refresh=False)
+  def progress(seed: int, done: int, best: float) -> None:
+    bar.update((seed - args.seed) * params.max_samples + done - bar.n)
+    bar.set_postfix_str(f"seed {seed}: best {best:.3f} m from goal", refresh=False)
 
   try:
-    outcome = plan_motion(task, params, args.seed, progress)
+    outcome, tries = plan_fewest_relocations(task, params, seeds, progress)
   finally:
     bar.close()
+  for t in tries:
+    found = f"{t.relocations} relocation(s), {t.duration_s:.2f} s" if t.found else "no plan"
+    print(f"  seed {t.seed}: {found} ({t.seconds:.2f} s of search)")
   search = outcome.search
   if not outcome.found:
     pose = outcome.best_pose()
-    print(f"boxstep plan: no plan found within {params.max_samples} samples (seed {args.seed}); the best "
-          f"node got to {outcome.best_distance():.3f} m from the goal (box at x={pose[0]:.3f}, "
-          f"z={pose[1]:.3f}, θ={pose[2]:.3f})", file=sys.stderr)
+    print(f"boxstep plan: no plan found within {params.max_samples} samples (seeds {seeds[0]}-{seeds[-1]}); "
+          f"the best node of seed {seeds[0]} got to {outcome.best_distance():.3f} m from the goal (box at "
+          f"x={pose[0]:.3f}, z={pose[1]:.3f}, θ={pose[2]:.3f})", file=sys.stderr)
     return 1
   plan = outcome.plan
   problems = check_plan(plan)
@@ -128,7 +138,7 @@ def run(args) -> int:
   save_plan(plan, out)
   draw_plan(plan, picture)
   print(f"plan found in {outcome.seconds:.2f} s ({search.samples} samples, {len(search.nodes)} nodes, seed "
-        f"{args.seed}): {len(plan)} states, {plan.t[-1]:.2f} s at {task.control_dt:g} s steps, "
+        f"{plan.seed}): {len(plan)} states, {plan.t[-1]:.2f} s at {task.control_dt:g} s steps, "
         f"{int(plan.relocation.sum())} relocations; check passed")
   print(f"plan:    {out}")
   print(f"picture: {picture}")

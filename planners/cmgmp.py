@@ -44,3 +44,51 @@ def plan_motion(task: TaskSpec = DEFAULT_TASK, params: PlannerParams = PlannerPa
   search = Planner(task, params, seed).search(progress)
   plan = path_to_plan(search.path(), task, params, seed) if search.goal_node is not None else None
   return PlanningOutcome(task=task, plan=plan, search=search, seconds=time.perf_counter() - start)
+
+
+DEFAULT_TRIES = 4
+"""Seeds 0-3: what `boxstep plan` and `boxstep reproduce` search by default (~0.6 s a search here)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class PlanTry:
+  seed: int
+  found: bool
+  relocations: int | None  # None when no plan was found
+  duration_s: float | None
+  seconds: float
+
+
+def plan_fewest_relocations(task: TaskSpec = DEFAULT_TASK, params: PlannerParams = PlannerParams(),
+                            seeds=(0,), progress: Callable[[int, int, float], None] | None = None):
+  """CMGMP once per seed; the outcome whose plan has the fewest finger relocations (the earliest seed among
+  equals), and what each try found. The outcome has no plan only if no seed found one.
+
+  Why fewest relocations: a relocation is the plan's one step that no dynamics can follow (the finger jumps
+  to a new contact), so it is what a tracking controller and a plan-guided learner find hardest. On the
+  default task most seeds plan a pivot and one relocation (top of the box to its left face); some plan a
+  second relocation with an on-top friction push between them, which the guided learner did not learn
+  (results/cpu-2026-12-15).
+
+  `progress(seed, samples_done, best_goal_distance)` is called after every sample of every try.
+  """
+  seeds = [int(s) for s in seeds]
+  if not seeds:
+    raise ValueError("plan_fewest_relocations: no seeds")
+  best, tries = None, []
+  for seed in seeds:
+    report = None if progress is None else (lambda done, dist, seed=seed: progress(seed, done, dist))
+    outcome = plan_motion(task, params, seed, report)
+    plan = outcome.plan
+    tries.append(PlanTry(seed=seed, found=outcome.found,
+                         relocations=None if plan is None else int(plan.relocation.sum()),
+                         duration_s=None if plan is None else float(plan.t[-1]), seconds=outcome.seconds))
+    if best is None or (plan is not None and (best.plan is None
+                                              or tries[-1].relocations < int(best.plan.relocation.sum()))):
+      best = outcome
+  return best, tries
+
+
+def default_plan(task: TaskSpec = DEFAULT_TASK, params: PlannerParams = PlannerParams()) -> PlanningOutcome:
+  """The outcome `boxstep plan` gives without options: the fewest relocations over seeds 0 to DEFAULT_TRIES-1."""
+  return plan_fewest_relocations(task, params, range(DEFAULT_TRIES))[0]

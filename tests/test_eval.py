@@ -22,8 +22,8 @@ EPISODES, HORIZON = SCALES["test"]["eval"]["episodes"], SCALES["test"]["eval"]["
 
 @pytest.fixture(scope="module")
 def plan():
-  from planners.cmgmp import plan_motion
-  return plan_motion(seed=0).plan
+  from planners.cmgmp import default_plan
+  return default_plan().plan
 
 
 @pytest.fixture(scope="module")

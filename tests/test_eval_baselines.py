@@ -11,8 +11,8 @@ from eval.rollout import final_metrics, make_env
 
 @pytest.fixture(scope="module")
 def plan():
-  from planners.cmgmp import plan_motion
-  return plan_motion(seed=0).plan
+  from planners.cmgmp import default_plan
+  return default_plan().plan
 
 
 @pytest.fixture(scope="module")

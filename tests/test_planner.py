@@ -15,7 +15,7 @@ from boxstep_brax.task import DEFAULT_TASK, TaskSpec
 from planners import geometry as geo
 from planners import mechanics as mech
 from planners.check import check_plan
-from planners.cmgmp import plan_motion
+from planners.cmgmp import plan_fewest_relocations, plan_motion
 from planners.modes import enumerate_modes, mode_label, parse_mode_label
 from planners.params import PlannerParams
 
@@ -250,6 +250,29 @@ def test_plans_at_the_control_rate_with_relocations_marked(outcomes):
 def test_search_is_deterministic_per_seed(outcomes):
   again = plan_motion(TASK, PlannerParams(), 0)
   assert again.plan.equals(outcomes[0].plan)
+
+
+def test_the_plan_with_the_fewest_relocations_is_kept_earliest_seed_among_equals(outcomes):
+  seeds = sorted(outcomes)
+  best, tries = plan_fewest_relocations(TASK, PlannerParams(), seeds)
+  counts = {seed: int(outcomes[seed].plan.relocation.sum()) for seed in seeds}
+  assert [(t.seed, t.relocations) for t in tries] == list(counts.items())
+  fewest = min(counts.values())
+  assert best.plan.seed == min(seed for seed in seeds if counts[seed] == fewest)
+  assert best.plan.equals(outcomes[best.plan.seed].plan)
+
+
+def test_a_try_without_a_plan_is_kept_only_when_no_try_found_one(outcomes, monkeypatch):
+  import planners.cmgmp
+  failed = plan_motion(TASK, PlannerParams(max_samples=2), 0)
+  assert not failed.found
+  by_seed = {100: failed, 101: failed, 1: outcomes[1]}
+  monkeypatch.setattr(planners.cmgmp, "plan_motion", lambda task, params, seed, progress=None: by_seed[seed])
+  for order in ([100, 1], [1, 100]):
+    best, tries = plan_fewest_relocations(TASK, PlannerParams(), order)
+    assert best is outcomes[1] and sorted(t.found for t in tries) == [False, True]
+  best, tries = plan_fewest_relocations(TASK, PlannerParams(), [100, 101])
+  assert not best.found and best is failed
 
 
 def test_no_plan_within_a_tiny_budget():

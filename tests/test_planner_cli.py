@@ -43,6 +43,7 @@ def test_plan_writes_plan_and_picture_and_says_where(tmp_path, capsys):
     (["--max-samples", "0"], ["--max-samples"]),
     (["--max-samples", "-3"], ["--max-samples"]),
     (["--seed", "-1"], ["--seed"]),
+    (["--tries", "0"], ["--tries"]),
     (["--out", "{tmp}/plan.txt"], [".npz"]),
     (["--out", "{tmp}/a_file/plan.npz"], ["not a directory"]),
     (["--out", "/proc/no_such_dir/plan.npz"], ["cannot write"]),
