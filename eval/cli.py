@@ -1,5 +1,6 @@
 """`boxstep eval --run runs/NAME [--checkpoint best|latest|EPOCH] [--episodes N] [--seed S] [--horizon STEPS]
-[--json OUT]`: the checkpointed policy rolled out from G1 validation states; final box position error."""
+[--region G1|G2] [--json OUT]`: the checkpointed policy rolled out from G1 validation states (or G2 ones);
+final box position error."""
 
 from __future__ import annotations
 
@@ -23,6 +24,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
   p.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"seed of those states (default {DEFAULT_SEED})")
   p.add_argument("--horizon", type=int, default=DEFAULT_HORIZON,
                  help=f"control steps per episode (default {DEFAULT_HORIZON}, i.e. 15 s at 50 Hz)")
+  p.add_argument("--region", default="G1", help="where the initial states are drawn: G1, the floor before the "
+                 "step (validation, the default), or G2, on the step")
   p.add_argument("--json", metavar="OUT", help="write every number to this JSON file")
 
 
@@ -40,7 +43,7 @@ def write_json(path: Path, data: dict) -> None:
 def format_report(r: dict) -> str:
   lines = [
       f"run {r['run']} ({r['mode']}), checkpoint {r['checkpoint']} = epoch {r['checkpoint_epoch']}",
-      f"{r['episodes']} episodes from G1 (seed {r['seed']}), {r['horizon_steps']} control steps "
+      f"{r['episodes']} episodes from {r.get('region', 'G1')} (seed {r['seed']}), {r['horizon_steps']} control steps "
       f"({r['horizon_s']:g} s) each",
       f"  final box position error to the goal [m]: mean {r['position_error_mean']:.4f}, "
       f"std {r['position_error_std']:.4f}, median {r['position_error_median']:.4f}, "
@@ -61,7 +64,7 @@ def quiet_orbax() -> None:
 
 def run(args) -> int:
   quiet_orbax()
-  check_settings(args.episodes, args.seed, args.horizon)
+  check_settings(args.episodes, args.seed, args.horizon, args.region)
   json_path = check_json_target(args.json) if args.json else None
   if not Path(args.run).is_dir():
     raise BoxstepError(f"--run {args.run}: no such run directory")
@@ -69,7 +72,7 @@ def run(args) -> int:
   from eval.evaluate import evaluate_run
 
   print(f"evaluating {args.run} ({args.checkpoint}) on {args.episodes} episodes ...", flush=True)
-  result = evaluate_run(args.run, args.checkpoint, args.episodes, args.seed, args.horizon)
+  result = evaluate_run(args.run, args.checkpoint, args.episodes, args.seed, args.horizon, args.region)
   print(format_report(result))
   if json_path is not None:
     write_json(json_path, result)

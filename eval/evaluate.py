@@ -15,14 +15,17 @@ from eval.rollout import DEFAULT_HORIZON, compiled_rollout, final_metrics
 
 DEFAULT_EPISODES = 32
 DEFAULT_SEED = 0
+REGIONS = ("G1", "G2")  # G1 validates (paper 5.1); G2, on the step, shows what the policy does once there
 
 
 def _is_int(v) -> bool:
   return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
 
 
-def check_settings(episodes: int, seed: int, horizon: int) -> None:
+def check_settings(episodes: int, seed: int, horizon: int, region: str = "G1") -> None:
   """Refuses bad evaluation settings before any file is read or anything compiled."""
+  if region not in REGIONS:
+    raise BoxstepError(f"--region must be one of {', '.join(REGIONS)}, got {region!r}")
   if not _is_int(episodes) or episodes < 1:
     raise BoxstepError(f"--episodes must be an integer >= 1, got {episodes!r}")
   if not _is_int(seed) or seed < 0:
@@ -31,35 +34,35 @@ def check_settings(episodes: int, seed: int, horizon: int) -> None:
     raise BoxstepError(f"--horizon must be an integer >= 1 (control steps), got {horizon!r}")
 
 
-def validation_states(plan: Plan, episodes: int, seed: int):
-  """Algorithm 1 states from G1 only (paper 5.1: validation starts on the floor before the step)."""
-  return sample_states(jax.random.PRNGKey(seed), sampling_regions(plan), plan.task, "G1", int(episodes))
+def validation_states(plan: Plan, episodes: int, seed: int, region: str = "G1"):
+  """Algorithm 1 states from G1 (paper 5.1: validation starts on the floor before the step), or from G2."""
+  return sample_states(jax.random.PRNGKey(seed), sampling_regions(plan), plan.task, region, int(episodes))
 
 
 def evaluate_policy(params, normalizer, config, plan: Plan, episodes: int = DEFAULT_EPISODES,
-                    seed: int = DEFAULT_SEED, horizon: int = DEFAULT_HORIZON):
-  """(metrics dict, initial states (E, 12), trajectory (E, horizon, 12)) of a policy from G1 states."""
-  check_settings(episodes, seed, horizon)
+                    seed: int = DEFAULT_SEED, horizon: int = DEFAULT_HORIZON, region: str = "G1"):
+  """(metrics dict, initial states (E, 12), trajectory (E, horizon, 12)) of a policy from G1 (or G2) states."""
+  check_settings(episodes, seed, horizon, region)
   with jax.enable_x64(config.float64):
-    x0 = validation_states(plan, episodes, seed)
+    x0 = validation_states(plan, episodes, seed, region)
     fn = compiled_rollout(plan.task, config.solver_iterations, config.float64, horizon)
     t0 = time.perf_counter()
     traj = np.asarray(jax.block_until_ready(fn(params, normalizer, x0)))
     seconds = time.perf_counter() - t0
   metrics = final_metrics(traj[:, -1], plan.task)
-  metrics.update(horizon_steps=horizon, horizon_s=horizon * plan.task.control_dt, seed=seed,
+  metrics.update(region=region, horizon_steps=horizon, horizon_s=horizon * plan.task.control_dt, seed=seed,
                  rollout_wall_s_incl_compile=round(seconds, 3))
   return metrics, np.asarray(x0), traj
 
 
 def evaluate_run(run_dir: str | Path, checkpoint: str | int = "best", episodes: int = DEFAULT_EPISODES,
-                 seed: int = DEFAULT_SEED, horizon: int = DEFAULT_HORIZON) -> dict:
+                 seed: int = DEFAULT_SEED, horizon: int = DEFAULT_HORIZON, region: str = "G1") -> dict:
   """Everything `boxstep eval` reports for one run's checkpoint, as a JSON-able dict."""
   from train.checkpoints import load_policy
 
-  check_settings(episodes, seed, horizon)
+  check_settings(episodes, seed, horizon, region)
   params, normalizer, config, plan, epoch = load_policy(run_dir, checkpoint)
-  metrics, x0, _ = evaluate_policy(params, normalizer, config, plan, episodes, seed, horizon)
+  metrics, x0, _ = evaluate_policy(params, normalizer, config, plan, episodes, seed, horizon, region)
   return run_report(run_dir, checkpoint, epoch, config, metrics, x0)
 
 

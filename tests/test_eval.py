@@ -86,6 +86,20 @@ def test_eval_writes_every_field_and_matches_a_direct_rollout(run_dir, tmp_path,
   np.testing.assert_allclose(r["final_theta"], final[:, 2], atol=1e-9)
 
 
+def test_eval_from_g2_starts_on_the_step_and_says_so(run_dir, plan, tmp_path, capsys):
+  out = tmp_path / "eval_g2.json"
+  assert main(["eval", "--run", str(run_dir), "--checkpoint", "latest", "--episodes", str(EPISODES),
+               "--horizon", str(HORIZON), "--region", "G2", "--json", str(out)]) == 0
+  assert f"{EPISODES} episodes from G2" in capsys.readouterr().out
+  r = json.loads(out.read_text())
+  assert r["region"] == "G2"
+  lo, hi = sampling_regions(plan).interval("G2")
+  starts = np.asarray(r["initial_states"])[:, 0]
+  assert np.all((starts >= lo - 1e-9) & (starts <= hi + 1e-9)) and np.all(starts > plan.task.step_x)
+  assert main(["eval", "--run", str(run_dir), "--region", "G3"]) == 2
+  one_line_error(capsys, "--region")
+
+
 def test_eval_refuses_a_missing_run(tmp_path, capsys):
   assert main(["eval", "--run", str(tmp_path / "nope")]) == 2
   one_line_error(capsys, "nope")
