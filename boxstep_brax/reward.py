@@ -3,7 +3,9 @@
 The target x_d (paper, "Defining a Target State"): at a reset, the plan state nearest to the initial state
 (`loss.nearest_plan_index`: the plan-tracking part of eq. (1) as the distance); then one plan index per
 control step, clamped at the plan's last state. The plan is sampled at the control rate (see `plan.Plan`),
-so index k is k control steps into the plan. Unguided, the target is the goal and the plan is not needed.
+so index k is k control steps into the plan. The targets are `guidance.guidance_targets(plan,
+transit_speed)`: the plan's states with a finger transit round the box at each relocation (none with
+`transit_speed = 0`). Unguided, the target is the goal and the plan is not needed.
 
 State bookkeeping: `state.info['plan_index']` (int32) is the index of the target of the current state;
 `state.metrics` holds each unweighted term of eq. (1) as `loss/og`, `loss/oo`, `loss/mm`, `loss/ov`,
@@ -23,6 +25,7 @@ import jax.numpy as jp
 from brax.envs.base import Env, State, Wrapper
 
 from boxstep_brax.errors import BoxstepError
+from boxstep_brax.guidance import guidance_targets
 from boxstep_brax.loss import GUIDED, UNGUIDED, LossWeights, loss_terms, nearest_plan_index, weighted_sum
 from boxstep_brax.plan import Plan, check_plan_task
 
@@ -39,7 +42,7 @@ class PlanRewardWrapper(Wrapper):
   """Reward −L(x, x_d) with the target x_d following `plan` (guided) or fixed at the goal (unguided)."""
 
   def __init__(self, env: Env, plan: Plan | None = None, weights: LossWeights | None = None,
-               guided: bool = True):
+               guided: bool = True, transit_speed: float = 0.0):
     super().__init__(env)
     task = getattr(env.unwrapped, "task", None)
     if task is None:
@@ -52,7 +55,7 @@ class PlanRewardWrapper(Wrapper):
         raise BoxstepError("PlanRewardWrapper: guided mode needs w_oo > 0 or w_mm > 0 (the plan terms); "
                            "these weights would ignore the plan")
       check_plan_task(plan, task)
-      configs = jp.concatenate([jp.asarray(plan.box), jp.asarray(plan.finger)], axis=1)
+      configs = jp.asarray(guidance_targets(plan, transit_speed)[0])
     else:
       if weights.w_mm > 0:
         raise BoxstepError("PlanRewardWrapper: unguided mode has no finger target; set w_mm = 0")

@@ -239,6 +239,19 @@ def test_resume_compares_only_what_an_epoch_computes_from(plan, tmp_path):
   assert "guided_w_og" not in unguided.epoch_settings() and "time_budget_s" not in guided.epoch_settings()
 
 
+def test_a_run_saved_before_a_setting_existed_reads_as_it_was_trained(plan, tmp_path):
+  guided = TrainConfig(mode="guided", batch_size=4, horizon=4, relocation_transit_speed=0.5)
+  checkpoints.RunDirectory(tmp_path / "g", guided, plan)
+  saved = json.loads((tmp_path / "g" / "config.json").read_text())
+  del saved["relocation_transit_speed"]  # as a run from before the setting wrote it
+  (tmp_path / "g" / "config.json").write_text(json.dumps(saved))
+  assert TrainConfig.saved(saved).relocation_transit_speed == 0.0
+  with pytest.raises(BoxstepError, match=r"different config \(relocation_transit_speed\)"):
+    checkpoints.RunDirectory(tmp_path / "g", guided, plan, resume=True)
+  checkpoints.RunDirectory(tmp_path / "g", guided.model_copy(update={"relocation_transit_speed": 0.0}), plan,
+                           resume=True)
+
+
 def test_metrics_log_read_back_drops_only_a_last_line_cut_short(tmp_path):
   (tmp_path / "metrics.jsonl").write_text('{"epoch": 0}\n{"epoch": 1}\n{"epo')  # killed mid-write
   assert checkpoints.read_metrics(tmp_path) == [{"epoch": 0}, {"epoch": 1}]

@@ -37,6 +37,8 @@ def test_tiny_run_from_the_command_line(capsys, plan_file, tmp_path):
     (["--set", "colour=red"], "unknown config key"),
     (["--set", "dagger_prob=1.5"], "dagger_prob"),
     (["--set", "batch_size=-4"], "batch_size"),
+    (["--set", "relocation_transit_speed=-0.5"], "relocation_transit_speed"),
+    (["--set", "relocation_transit_speed=.inf"], "relocation_transit_speed"),
     (["--config", "/nonexistent/config.yaml"], "no such config file"),
 ])
 def test_bad_config_gives_one_line(capsys, plan_file, tmp_path, extra, match):

@@ -68,7 +68,7 @@ class RunDirectory:
     if resume:
       if not (self.path / "config.json").is_file():
         raise BoxstepError(f"{self.path}: nothing to resume (no run there)")
-      saved = TrainConfig.validated(json.loads((self.path / "config.json").read_text()))
+      saved = TrainConfig.saved(json.loads((self.path / "config.json").read_text()))
       before, now = saved.epoch_settings(), config.epoch_settings()
       changed = sorted(k for k in before.keys() | now.keys() if before.get(k, _ABSENT) != now.get(k, _ABSENT))
       if changed:
@@ -185,7 +185,7 @@ def load_policy(run_dir: str | os.PathLike, which: str | int = "best"):
   if not (run_dir / "config.json").is_file():
     raise BoxstepError(f"{run_dir}: not a run directory (no config.json)")
   try:
-    config = TrainConfig.validated(json.loads((run_dir / "config.json").read_text()))
+    config = TrainConfig.saved(json.loads((run_dir / "config.json").read_text()))
   except json.JSONDecodeError as e:
     raise BoxstepError(f"{run_dir}/config.json: not valid JSON ({e})") from None
   plan = load_plan(run_dir / "plan.npz")

@@ -23,6 +23,11 @@ RUN_ONLY_FIELDS = frozenset({"epochs", "checkpoint_every", "keep_checkpoints", "
                              "max_nonfinite_in_a_row", "time_budget_s"})
 
 
+# Settings added after runs had been saved, and what those runs did (they tracked the plan's relocations as
+# instant jumps): a default that changes later must not change what an old run reads as.
+SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0}
+
+
 class TrainConfig(pydantic.BaseModel):
   model_config = pydantic.ConfigDict(extra="forbid", frozen=True, strict=False)
 
@@ -45,6 +50,11 @@ class TrainConfig(pydantic.BaseModel):
   normalize_observations: bool = False
   # Eq. (1): the guided preset's goal weight (the paper lists none: 0; see loss.GUIDED_W_OG).
   guided_w_og: float = pydantic.Field(0.0, ge=0.0)
+  # Guided targets: > 0, the finger target travels round the box at this speed (m/s) at each plan relocation
+  # while the box target holds (boxstep_brax/guidance.py); 0 (the paper's reading) tracks the plan's instant
+  # jump as it stands. Off by default: in the one run that tried 0.5 (results/cpu-2026-12-15, "Relocation")
+  # the policy still did not leave the box's top face.
+  relocation_transit_speed: float = pydantic.Field(0.0, ge=0.0, allow_inf_nan=False)
   # Physics. float64 by default: in float32, MJX's gradients through a box landing on the floor with a
   # sideways velocity (as Algorithm 1's lifted samples do) come out NaN; in float64 they are finite.
   solver_iterations: int = pydantic.Field(6, ge=1)
@@ -103,15 +113,22 @@ class TrainConfig(pydantic.BaseModel):
       raise ValueError(f"dagger_rollouts={self.dagger_rollouts} must divide batch_size={self.batch_size}")
     return self
 
+  @classmethod
+  def saved(cls, values: dict[str, Any]) -> "TrainConfig":
+    """A run directory's config.json: a key it lacks takes the value that setting had before it existed
+    (SAVED_BEFORE_ADDED), not today's default, so an older run resumes and reads as it was trained."""
+    return cls.validated({**SAVED_BEFORE_ADDED, **values})
+
   def epoch_settings(self) -> dict[str, Any]:
     """The settings an epoch computes from: trainers that agree on these share compiled functions, and
     `--resume` refuses a change to them. Left out: RUN_ONLY_FIELDS (but a cosine schedule decays over
-    `epochs`, so it stays) and, in unguided mode, `guided_w_og`, which only the guided loss reads."""
+    `epochs`, so it stays) and, in unguided mode, `guided_w_og` and `relocation_transit_speed`, which only
+    the guided loss reads."""
     skip = set(RUN_ONLY_FIELDS)
     if self.lr_schedule == "cosine":
       skip.discard("epochs")
     if self.mode == "unguided":
-      skip.add("guided_w_og")
+      skip.update({"guided_w_og", "relocation_transit_speed"})
     return {k: v for k, v in self.model_dump().items() if k not in skip}
 
   def to_json(self) -> str:

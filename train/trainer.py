@@ -63,7 +63,8 @@ def loss_weights(config: TrainConfig):
 
 def make_env(plan: Plan, config: TrainConfig) -> PlanRewardWrapper:
   env = BoxStepEnv(plan.task, solver_iterations=config.solver_iterations, float64=config.float64)
-  return PlanRewardWrapper(env, plan, loss_weights(config), guided=config.mode == "guided")
+  return PlanRewardWrapper(env, plan, loss_weights(config), guided=config.mode == "guided",
+                           transit_speed=config.relocation_transit_speed)
 
 
 def make_optimizer(config: TrainConfig) -> optax.GradientTransformation:
