@@ -19,7 +19,7 @@ from boxstep_brax.geometry import finger_on_pushing_side
 from train import checkpoints, networks
 from train.config import TrainConfig
 from train.reset import MAX_BOX_SPEED, dagger_batch, trim_length
-from train.trainer import get_trainer, train
+from train.trainer import Trainer, get_trainer, train
 
 from plans import step_plan
 
@@ -314,6 +314,24 @@ def test_two_host_devices_give_the_first_epoch_loss_of_one(tmp_path):
   assert result["n"] == 2
   one, two = result["losses"]
   assert np.isfinite(one) and two == pytest.approx(one, rel=1e-9)
+
+
+@pytest.mark.parametrize("p_top", [0.0, 1.0])
+def test_top_contact_prob_decides_where_the_finger_starts_on_the_step(plan, p_top):
+  from boxstep_brax.sampler import sampling_regions
+  from train.reset import region_batch
+  regions = sampling_regions(plan)
+  g1, g2 = (jp.asarray(regions.interval(r)) for r in ("G1", "G2"))
+  with jax.enable_x64(True):
+    trainer_sampler = Trainer(plan, TrainConfig(**dict(TINY, top_contact_prob=p_top))).sampler
+    for seed in range(20):
+      states, in_g2 = region_batch(jax.random.PRNGKey(seed), g1, g2, 16, plan.task, trainer_sampler)
+      if bool(in_g2):
+        break
+    assert bool(in_g2)
+  states = np.asarray(states)
+  on_top = states[:, 4] > states[:, 1] + plan.task.box_half
+  assert np.all(on_top) if p_top == 1.0 else not np.any(on_top)
 
 
 def test_nonfinite_updates_are_skipped_and_stop_the_run(plan, tmp_path, monkeypatch):

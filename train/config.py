@@ -42,6 +42,10 @@ class TrainConfig(pydantic.BaseModel):
   # kept (both 1 in the paper; see train/reset.py for when to change them).
   dagger_stride: int = pydantic.Field(1, ge=1)
   dagger_rollouts: int = pydantic.Field(1, ge=1)
+  # Algorithm 1 on the step: the finger above the top face with this probability, else behind the rear face
+  # (paper 5.1 allows both; 0.5 weighs them alike). A top-face sample's nearest plan state is on the push
+  # along the step, whose finger target is behind the box: boxstep_brax/guidance.py says why that hurts.
+  top_contact_prob: float = pydantic.Field(0.5, ge=0.0, le=1.0)
   learning_rate: float = pydantic.Field(1e-3, gt=0.0)
   lr_schedule: Literal["constant", "cosine"] = "constant"
   grad_clip: float = pydantic.Field(1.0, gt=0.0)

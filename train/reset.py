@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jp
 
 from boxstep_brax.geometry import state_gap
-from boxstep_brax.sampler import sample_batch
+from boxstep_brax.sampler import DEFAULT_SAMPLER, SamplerConfig, sample_batch
 from boxstep_brax.task import TaskSpec
 
 MAX_BOX_SPEED = 4.0  # Algorithm 3: ẋ_o > 4 ends the trajectory
@@ -55,7 +55,8 @@ def policy_rollout(env, policy, x0, steps: int):
   return jax.lax.scan(body, env.reset_to(x0), None, length=steps)[1]
 
 
-def dagger_batch(key, env, policy, interval_g, n: int, task: TaskSpec, stride: int = 1, rollouts: int = 1):
+def dagger_batch(key, env, policy, interval_g, n: int, task: TaskSpec, stride: int = 1, rollouts: int = 1,
+                 sampler: SamplerConfig = DEFAULT_SAMPLER):
   """|B| = n states from `rollouts` Algorithm 1 samples, each rolled out with the current policy for
   n/rollouts·stride control steps, every `stride`-th state kept, trimmed (Algorithm 3), refilled.
 
@@ -66,21 +67,21 @@ def dagger_batch(key, env, policy, interval_g, n: int, task: TaskSpec, stride: i
     raise ValueError(f"dagger_batch: n={n} is not a multiple of rollouts={rollouts}")
   per = n // rollouts
   k_start, k_fill = jax.random.split(key)
-  x0 = sample_batch(k_start, interval_g, rollouts, task)
+  x0 = sample_batch(k_start, interval_g, rollouts, task, sampler)
   visited = jax.vmap(lambda x: policy_rollout(env, policy, x, per * stride))(x0)  # (R, per·S, 12)
   full_kept = jax.vmap(lambda v: trim_length(v, interval_g, task))(visited)
   # State j·S + S − 1 of the full-rate rollout is kept if it comes before the first trimmed state.
   kept = full_kept // stride
   visited = visited[:, stride - 1::stride]
-  fill = sample_batch(k_fill, interval_g, n, task).reshape(rollouts, per, -1)
+  fill = sample_batch(k_fill, interval_g, n, task, sampler).reshape(rollouts, per, -1)
   use_visited = (jp.arange(per)[None, :] < kept[:, None])[..., None]
   states = jp.where(use_visited, visited, fill).reshape(n, -1)
   return states, jp.sum(kept).astype(jp.int32)
 
 
-def region_batch(key, interval_g1, interval_g2, n: int, task: TaskSpec):
+def region_batch(key, interval_g1, interval_g2, n: int, task: TaskSpec, sampler: SamplerConfig = DEFAULT_SAMPLER):
   """|B| = n Algorithm 1 samples, all from G1 or all from G2 (equal odds). Returns (states, in_g2)."""
   k_region, k_states = jax.random.split(key)
   in_g2 = jax.random.bernoulli(k_region)
   interval = jp.where(in_g2, interval_g2, interval_g1)
-  return sample_batch(k_states, interval, n, task), in_g2
+  return sample_batch(k_states, interval, n, task, sampler), in_g2

@@ -39,7 +39,7 @@ from boxstep_brax.errors import BoxstepError
 from boxstep_brax.loss import GUIDED, UNGUIDED
 from boxstep_brax.plan import Plan
 from boxstep_brax.reward import PlanRewardWrapper
-from boxstep_brax.sampler import sample_states, sampling_regions
+from boxstep_brax.sampler import SamplerConfig, sample_states, sampling_regions
 from train import checkpoints, networks
 from train.config import TrainConfig
 from train.reset import dagger_batch, region_batch
@@ -83,6 +83,7 @@ class Trainer:
     self.task = plan.task
     self.env = make_env(plan, config)
     self.regions = sampling_regions(plan, self.task)
+    self.sampler = SamplerConfig(top_contact_prob=config.top_contact_prob)
     self.optimizer = make_optimizer(config)
     devices = jax.local_devices() if devices is None else devices
     if config.batch_size % len(devices):
@@ -144,11 +145,11 @@ class Trainer:
 
     def dagger(_):
       states, kept = dagger_batch(k_dagger, self.env.unwrapped, policy, g, cfg.batch_size, self.task,
-                                  cfg.dagger_stride, cfg.dagger_rollouts)
+                                  cfg.dagger_stride, cfg.dagger_rollouts, self.sampler)
       return states, kept, jp.array(False)
 
     def sampled(_):
-      states, in_g2 = region_batch(k_region, g1, g2, cfg.batch_size, self.task)
+      states, in_g2 = region_batch(k_region, g1, g2, cfg.batch_size, self.task, self.sampler)
       return states, jp.array(0, jp.int32), in_g2
 
     states, kept, in_g2 = jax.lax.cond(is_dagger, dagger, sampled, None)
