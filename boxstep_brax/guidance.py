@@ -14,8 +14,10 @@ while the finger target travels at `transit_speed` (m/s, one target per control 
 out to the box's outline grown by the finger radius and a clearance, along that outline the short way round
 that stays clear of the floor and the step, and in to the new contact. With `transit_speed = 0` the targets
 are the plan's own states, the paper's literal reading, and the trainer's default
-(`TrainConfig.relocation_transit_speed`): the one run with transits (the run above continued 980 epochs at
-0.5 m/s) still ended with the finger on the top face (results/cpu-2026-12-15, "A plan with one relocation").
+(`TrainConfig.relocation_transit_speed`): the runs with transits (the run above continued 980 and then
+1000 more epochs at 0.5 m/s) still ended with the box at the edge, although open-loop gradient descent
+from the stuck state gets the finger round the box against a transit and not against the jump
+(bench/probes/openloop_relocation.py; results/cpu-2026-12-15, "A plan with one relocation").
 """
 
 from __future__ import annotations
