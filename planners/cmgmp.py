@@ -67,8 +67,8 @@ def plan_fewest_relocations(task: TaskSpec = DEFAULT_TASK, params: PlannerParams
   Why fewest relocations: a relocation is the plan's one step that no dynamics can follow (the finger jumps
   to a new contact), so it is what a tracking controller and a plan-guided learner find hardest. On the
   default task most seeds plan a pivot and one relocation (top of the box to its left face); some plan a
-  second relocation with an on-top friction push between them, which the guided learner did not learn
-  (results/cpu-2026-12-15).
+  second relocation with an on-top friction push between them. (The guided learner has so far learnt the
+  relocation on neither kind of plan: results/cpu-2026-12-15.)
 
   `progress(seed, samples_done, best_goal_distance)` is called after every sample of every try.
   """
