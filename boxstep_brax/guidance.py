@@ -29,7 +29,6 @@ import numpy as np
 from boxstep_brax.plan import Plan
 from boxstep_brax.task import TaskSpec
 
-DEFAULT_TRANSIT_SPEED = 0.5  # m/s, when transits are asked for: 0.8 m over the box's top takes 1.6 s
 DEFAULT_CLEARANCE = 0.05     # m between the finger's surface and the box's during a transit
 
 
@@ -121,7 +120,7 @@ def relocation_transit(box_pose, start, end, task: TaskSpec, speed: float,
   return min(ways, key=lambda w: (w[0], w[1]))[2]
 
 
-def guidance_targets(plan: Plan, transit_speed: float = DEFAULT_TRANSIT_SPEED,
+def guidance_targets(plan: Plan, transit_speed: float,
                      clearance: float = DEFAULT_CLEARANCE) -> tuple[np.ndarray, np.ndarray]:
   """(targets (M, 6): box pose then finger pose, one a control step; in_transit (M,) bool).
 

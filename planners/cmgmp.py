@@ -75,17 +75,16 @@ def plan_fewest_relocations(task: TaskSpec = DEFAULT_TASK, params: PlannerParams
   seeds = [int(s) for s in seeds]
   if not seeds:
     raise ValueError("plan_fewest_relocations: no seeds")
-  best, tries = None, []
+  best, fewest, tries = None, None, []
   for seed in seeds:
     report = None if progress is None else (lambda done, dist, seed=seed: progress(seed, done, dist))
     outcome = plan_motion(task, params, seed, report)
     plan = outcome.plan
-    tries.append(PlanTry(seed=seed, found=outcome.found,
-                         relocations=None if plan is None else int(plan.relocation.sum()),
+    count = None if plan is None else int(plan.relocation.sum())
+    tries.append(PlanTry(seed=seed, found=outcome.found, relocations=count,
                          duration_s=None if plan is None else float(plan.t[-1]), seconds=outcome.seconds))
-    if best is None or (plan is not None and (best.plan is None
-                                              or tries[-1].relocations < int(best.plan.relocation.sum()))):
-      best = outcome
+    if best is None or (count is not None and (fewest is None or count < fewest)):
+      best, fewest = outcome, count
   return best, tries
 
 

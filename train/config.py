@@ -56,7 +56,7 @@ class TrainConfig(pydantic.BaseModel):
   guided_w_og: float = pydantic.Field(0.0, ge=0.0)
   # Guided targets: > 0, the finger target travels round the box at this speed (m/s) at each plan relocation
   # while the box target holds (boxstep_brax/guidance.py); 0 (the paper's reading) tracks the plan's instant
-  # jump as it stands. Off by default: in the runs that tried 0.5 (results/cpu-2026-12-15, "A plan with one
+  # jump as it stands (0.5 m/s takes the 0.8 m round the box's top in 1.6 s). Off by default: in the runs that tried 0.5 (results/cpu-2026-12-15, "A plan with one
   # relocation") the policy still did not get round the box.
   relocation_transit_speed: float = pydantic.Field(0.0, ge=0.0, allow_inf_nan=False)
   # Physics. float64 by default: in float32, MJX's gradients through a box landing on the floor with a
