@@ -224,6 +224,41 @@ def test_a_spent_time_budget_ends_the_run_like_its_last_epoch(tiny_run, plan, tm
   assert json.loads((out / "config.json").read_text())["time_budget_s"] is None
 
 
+def test_a_run_started_from_another_runs_parameters(tiny_run, plan, tmp_path):
+  source, config, params, _ = tiny_run
+  leaves = lambda p: [np.asarray(a) for a in jax.tree_util.tree_leaves(p)]  # noqa: E731
+  # No epoch yet: the new run holds the source's parameters, and says where they came from.
+  _, started, _ = train(plan=plan, config=config, checkpoint_dir=tmp_path / "warm", stop_after=0,
+                        init_from=source, init_checkpoint="latest")
+  for a, b in zip(leaves(started["policy"]), leaves(params["policy"])):
+    np.testing.assert_array_equal(a, b)
+  record = json.loads((tmp_path / "warm" / "init_from.json").read_text())
+  assert record["epoch"] == config.epochs - 1 and record["run"] == str(source.resolve())
+  # Killed before its first checkpoint, the run resumes from the same parameters, not from scratch: one
+  # epoch then equals one epoch of a second run warm-started from that checkpoint by its epoch number.
+  _, resumed, _ = train(plan=plan, config=config, checkpoint_dir=tmp_path / "warm", resume=True, stop_after=1)
+  _, again, _ = train(plan=plan, config=config, checkpoint_dir=tmp_path / "again", stop_after=1,
+                      init_from=source, init_checkpoint=config.epochs - 1)
+  for a, b, c in zip(leaves(resumed["policy"]), leaves(again["policy"]), leaves(params["policy"])):
+    np.testing.assert_array_equal(a, b)
+  assert any(not np.array_equal(a, c) for a, c in zip(leaves(resumed["policy"]), leaves(params["policy"])))
+  assert checkpoints.read_metrics(tmp_path / "again")[0]["epoch"] == 0  # a new run counts its own epochs
+
+
+def test_a_bad_warm_start_is_refused_before_anything_is_written(tiny_run, plan, tmp_path):
+  source, config, _, _ = tiny_run
+  with pytest.raises(BoxstepError, match="not a run directory"):
+    train(plan=plan, config=config, checkpoint_dir=tmp_path / "a", init_from=tmp_path / "none")
+  with pytest.raises(BoxstepError, match="normalize_observations"):
+    train(plan=plan, config=config.model_copy(update={"normalize_observations": True}),
+          checkpoint_dir=tmp_path / "b", init_from=source)
+  with pytest.raises(BoxstepError, match="no checkpoint at epoch 77"):
+    train(plan=plan, config=config, checkpoint_dir=tmp_path / "c", init_from=source, init_checkpoint=77)
+  with pytest.raises(BoxstepError, match="--resume continues one"):
+    train(plan=plan, config=config, checkpoint_dir=source, init_from=source, resume=True)
+  assert not any((tmp_path / name).exists() for name in "abc")
+
+
 def test_resume_compares_only_what_an_epoch_computes_from(plan, tmp_path):
   unguided = TrainConfig(mode="unguided", batch_size=4, horizon=4, guided_w_og=1.0)
   checkpoints.RunDirectory(tmp_path / "u", unguided, plan)

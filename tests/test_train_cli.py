@@ -69,3 +69,15 @@ def test_existing_run_needs_resume_and_resume_needs_a_run(capsys, plan_file, tmp
   assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
   rc, cap = run(capsys, "train", "--plan", plan_file, "--out", str(tmp_path / "never"), "--resume")
   assert rc == 2 and "nothing to resume" in cap.err
+
+
+def test_warm_start_flags_are_checked_before_anything_runs(capsys, plan_file, tmp_path):
+  rc, cap = run(capsys, "train", "--plan", plan_file, "--out", str(tmp_path / "r"), "--resume",
+                "--init-from", str(tmp_path))
+  assert rc == 2 and "pass one of them" in cap.err
+  rc, cap = run(capsys, "train", "--plan", plan_file, "--out", str(tmp_path / "r"), "--init-checkpoint", "3")
+  assert rc == 2 and "needs --init-from" in cap.err
+  rc, cap = run(capsys, "train", "--plan", plan_file, "--out", str(tmp_path / "r"), "--init-from",
+                str(tmp_path / "none"))
+  assert rc == 2 and "not a run directory" in cap.err and len(cap.err.strip().splitlines()) == 1
+  assert not (tmp_path / "r").exists()

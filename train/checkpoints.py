@@ -6,6 +6,7 @@
   RUN/tb/                  TensorBoard events
   RUN/checkpoints/latest/  every `checkpoint_every` epochs and at the end; the last `keep_checkpoints`
   RUN/checkpoints/best/    the best by validation loss
+  RUN/init_from.json       only in a run started from another run's parameters: which run and checkpoint
 
 A checkpoint holds the policy parameters, the optimizer state, the observation normalizer, the non-finite
 counter, the epoch and the seed's keys. Orbax writes each checkpoint to a temporary folder and renames it
@@ -29,6 +30,7 @@ from boxstep_brax.plan import Plan, load_plan, save_plan
 from train.config import TrainConfig
 
 LATEST, BEST = "latest", "best"
+INIT_FROM = "init_from.json"
 _ABSENT = object()  # a setting one of two configs leaves out
 
 
@@ -62,9 +64,12 @@ def read_metrics(run_dir: str | os.PathLike) -> list[dict]:
 
 
 class RunDirectory:
-  def __init__(self, path: str | os.PathLike, config: TrainConfig, plan: Plan, resume: bool = False):
+  def __init__(self, path: str | os.PathLike, config: TrainConfig, plan: Plan, resume: bool = False,
+               init_from: dict | None = None):
     self.path = Path(path)
     self.config = config
+    if resume and init_from is not None:
+      raise BoxstepError("--init-from starts a new run and --resume continues one: pass one of them")
     if resume:
       if not (self.path / "config.json").is_file():
         raise BoxstepError(f"{self.path}: nothing to resume (no run there)")
@@ -87,10 +92,18 @@ class RunDirectory:
         raise BoxstepError(f"{self.path}: cannot create the run directory ({e.strerror})") from None
       (self.path / "config.json").write_text(config.to_json())
       save_plan(plan, self.path / "plan.npz")
+      if init_from is not None:
+        (self.path / INIT_FROM).write_text(json.dumps(init_from, indent=2, sort_keys=True))
     ckpt = self.path / "checkpoints"
     self.latest = _manager(ckpt / LATEST, config.keep_checkpoints, best=False)
     self.best = _manager(ckpt / BEST, 1, best=True)
     self._writer = None
+
+  @property
+  def init_from(self) -> dict | None:
+    """Where a run started from another run's parameters took them (None for a run from scratch)."""
+    path = self.path / INIT_FROM
+    return json.loads(path.read_text()) if path.is_file() else None
 
   # -- checkpoints ----------------------------------------------------------------------------------
 
@@ -173,22 +186,12 @@ def checkpoint_steps(run_dir: str | os.PathLike) -> dict[str, list[int]]:
   return out
 
 
-def load_policy(run_dir: str | os.PathLike, which: str | int = "best"):
-  """(policy params, normalizer or None, TrainConfig, Plan, epoch) of a run's checkpoint.
-
-  `which`: 'best', 'latest', or an epoch number. Only the saved config, the plan and the network
-  definition are needed; the trainer is not built.
-  """
-  from train import networks
-
+def find_checkpoint(run_dir: str | os.PathLike, which: str | int = BEST) -> tuple[str, int]:
+  """(kind, epoch) of a run's checkpoint `which` ('best', 'latest' or an epoch number), without reading it;
+  one clear error for a folder that is not a run, a run without checkpoints, or an epoch not saved."""
   run_dir = Path(run_dir)
   if not (run_dir / "config.json").is_file():
     raise BoxstepError(f"{run_dir}: not a run directory (no config.json)")
-  try:
-    config = TrainConfig.saved(json.loads((run_dir / "config.json").read_text()))
-  except json.JSONDecodeError as e:
-    raise BoxstepError(f"{run_dir}/config.json: not valid JSON ({e})") from None
-  plan = load_plan(run_dir / "plan.npz")
   steps = checkpoint_steps(run_dir)
   if which == BEST:
     kind, step = BEST, (steps[BEST][-1] if steps[BEST] else None)
@@ -206,6 +209,24 @@ def load_policy(run_dir: str | os.PathLike, which: str | int = "best"):
       raise BoxstepError(f"{run_dir}: no checkpoint at epoch {step} (saved: {sorted(set(sum(steps.values(), [])))})")
   if step is None:
     raise BoxstepError(f"{run_dir}: the run has no checkpoints yet")
+  return kind, step
+
+
+def load_policy(run_dir: str | os.PathLike, which: str | int = "best"):
+  """(policy params, normalizer or None, TrainConfig, Plan, epoch) of a run's checkpoint.
+
+  `which`: 'best', 'latest', or an epoch number. Only the saved config, the plan and the network
+  definition are needed; the trainer is not built.
+  """
+  from train import networks
+
+  run_dir = Path(run_dir)
+  kind, step = find_checkpoint(run_dir, which)
+  try:
+    config = TrainConfig.saved(json.loads((run_dir / "config.json").read_text()))
+  except json.JSONDecodeError as e:
+    raise BoxstepError(f"{run_dir}/config.json: not valid JSON ({e})") from None
+  plan = load_plan(run_dir / "plan.npz")
   manager = ocp.CheckpointManager((run_dir / "checkpoints" / kind).absolute(),
                                   options=ocp.CheckpointManagerOptions(read_only=True))
   try:
@@ -225,3 +246,13 @@ def load_policy(run_dir: str | os.PathLike, which: str | int = "best"):
         count=np.asarray(n["count"]), mean=np.asarray(n["mean"]), summed_variance=np.asarray(n["summed_variance"]),
         std=np.asarray(n["std"]))
   return params, normalizer, config, plan, int(tree["epoch"])
+
+
+def initial_parameters(run_dir: str | os.PathLike, which: str | int = BEST):
+  """(policy params, normalizer or None, record) of another run's checkpoint, for a new run to start from.
+  The record (run, checkpoint kind, epoch) goes to the new run's init_from.json; its epoch names the
+  checkpoint exactly, so a resume before the new run's first checkpoint starts from the same parameters."""
+  params, normalizer, config, _, epoch = load_policy(run_dir, which)
+  record = {"run": str(Path(run_dir).resolve()), "checkpoint": str(which), "epoch": epoch,
+            "normalize_observations": config.normalize_observations}
+  return params, normalizer, record

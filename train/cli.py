@@ -1,4 +1,5 @@
-"""`boxstep train --mode guided|unguided --plan PLAN --out runs/NAME [--config FILE] [--set k=v …] [--resume]`."""
+"""`boxstep train --mode guided|unguided --plan PLAN --out runs/NAME [--config FILE] [--set k=v …]
+[--resume | --init-from RUN [--init-checkpoint best|latest|EPOCH]]`."""
 
 from __future__ import annotations
 
@@ -16,15 +17,28 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
   p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                  help="override one config value (repeatable), e.g. --set batch_size=128")
   p.add_argument("--resume", action="store_true", help="continue the run in --out from its latest checkpoint")
+  p.add_argument("--init-from", metavar="RUN",
+                 help="start a new run from the policy parameters of RUN's checkpoint (a fresh optimizer; "
+                      "the settings, plan and epochs are this run's own)")
+  p.add_argument("--init-checkpoint", default="best", metavar="WHICH",
+                 help="with --init-from: best (default), latest or an epoch number")
   p.add_argument("--no-progress", action="store_true", help="no progress bar (one line every 10 epochs)")
 
 
 def run(args) -> int:
+  from boxstep_brax.errors import BoxstepError
   from boxstep_brax.plan import check_plan_task, load_plan
   from boxstep_brax.task import DEFAULT_TASK
   from train.config import TrainConfig
 
+  if args.init_from and args.resume:
+    raise BoxstepError("--init-from starts a new run and --resume continues one: pass one of them")
+  if args.init_checkpoint != "best" and not args.init_from:
+    raise BoxstepError("--init-checkpoint needs --init-from")
   fields = {"mode": args.mode} if args.mode else {}
+  if args.init_from:
+    from train.checkpoints import find_checkpoint
+    find_checkpoint(args.init_from, args.init_checkpoint)  # a bad source: one line before anything runs
   config = TrainConfig.create(args.config, args.set, **fields)
   plan = load_plan(args.plan)
   check_plan_task(plan, DEFAULT_TASK, where=args.plan)
@@ -41,6 +55,9 @@ def run(args) -> int:
 
   print(f"training {config.mode} APG on {jax.devices()[0].platform.upper()} ({jax.device_count()} device(s)), "
         f"|B|={config.batch_size}, N={config.horizon}, {config.epochs} epochs -> {out}", flush=True)
+  if args.init_from:
+    print(f"starting from the parameters of {args.init_from} (checkpoint {args.init_checkpoint}), "
+          "with a fresh optimizer", flush=True)
   bar = tqdm(total=config.epochs, disable=args.no_progress, unit="epoch", dynamic_ncols=True)
 
   def progress(epoch, row):
@@ -59,7 +76,7 @@ def run(args) -> int:
 
   try:
     _, _, metrics = train(plan=plan, config=config, progress_fn=progress, checkpoint_dir=out,
-                          resume=args.resume)
+                          resume=args.resume, init_from=args.init_from, init_checkpoint=args.init_checkpoint)
   finally:
     bar.close()
   history = metrics["history"]

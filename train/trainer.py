@@ -231,28 +231,65 @@ def get_trainer(plan: Plan, config: TrainConfig) -> Trainer:
 
 def train(environment=None, plan: Plan | None = None, config: TrainConfig | None = None,
           progress_fn: Callable[[int, dict], None] = lambda *_: None, checkpoint_dir: str | Path | None = None,
-          resume: bool = False, stop_after: int | None = None):
+          resume: bool = False, stop_after: int | None = None, init_from: str | Path | None = None,
+          init_checkpoint: str | int = "best"):
   """Trains the Table 2 policy by guided (or unguided) APG; returns (make_policy, params, metrics).
 
   `environment` is accepted for Brax's signature; the env is built from the plan's task and the config
   (its reward wrapper needs the plan). `checkpoint_dir` receives Orbax checkpoints, `metrics.jsonl`,
   TensorBoard events, `config.json` and the plan. `stop_after` ends the run after that many epochs (as an
-  interruption would).
+  interruption would). `init_from` starts a new run from the policy parameters (and normalizer) of another
+  run's checkpoint `init_checkpoint` ('best', 'latest' or an epoch) with a fresh optimizer: a warm start
+  under new settings, e.g. a policy that has learnt one phase of the task trained on with new targets.
   """
   del environment
   if plan is None:
     raise BoxstepError("train: a plan is needed (its task and its sampling regions)")
   config = config or TrainConfig()
   with jax.enable_x64(config.float64):
-    return _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after)
+    return _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_from, init_checkpoint)
 
 
-def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after):
+def _check_same_inputs(config: TrainConfig, normalizer, source: str) -> None:
+  if config.normalize_observations != (normalizer is not None):
+    raise BoxstepError(f"--init-from {source}: that run was trained with normalize_observations="
+                       f"{normalizer is not None}, this one has {config.normalize_observations}: its parameters "
+                       "expect other inputs")
+
+
+def _warm_start(trainer: Trainer, state: TrainState, params, normalizer, source: str) -> TrainState:
+  """`state` with another run's policy parameters (cast to this run's dtypes) and a fresh optimizer."""
+  _check_same_inputs(trainer.config, normalizer, source)
+  cast = lambda new, old: jp.asarray(new, dtype=old.dtype)  # noqa: E731
+  params = jax.tree_util.tree_map(cast, params, state.params)
+  if normalizer is not None:
+    normalizer = jax.tree_util.tree_map(cast, normalizer, state.normalizer)
+  state = state.replace(params=params, opt_state=trainer.optimizer.init(params),
+                        normalizer=state.normalizer if normalizer is None else normalizer)
+  return jax.device_put(state, trainer.replicated)
+
+
+def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_from, init_checkpoint):
+  record = None
+  if init_from is not None:
+    if resume:
+      raise BoxstepError("--init-from starts a new run and --resume continues one: pass one of them")
+    # Read before anything is built or written: a bad source costs no compile and leaves no run behind.
+    params, normalizer, record = checkpoints.initial_parameters(init_from, init_checkpoint)
+    _check_same_inputs(config, normalizer, str(init_from))
   trainer = get_trainer(plan, config)
   state = trainer.init_state()
   start_epoch = 0
-  run = checkpoints.RunDirectory(checkpoint_dir, config, plan, resume=resume) if checkpoint_dir else None
+  if record is not None:
+    state = _warm_start(trainer, state, params, normalizer, str(init_from))
+  run = (checkpoints.RunDirectory(checkpoint_dir, config, plan, resume=resume, init_from=record)
+         if checkpoint_dir else None)
   if run is not None and resume:
+    source = run.init_from
+    if source is not None and run.latest.latest_step() is None:
+      # A warm-started run killed before its first checkpoint starts from the same parameters again.
+      params, normalizer, _ = checkpoints.initial_parameters(source["run"], source["epoch"])
+      state = _warm_start(trainer, state, params, normalizer, source["run"])
     state, last = run.restore_latest(state)
     start_epoch = last + 1
 
