@@ -51,6 +51,10 @@ def format_report(r: dict) -> str:
       f"  success rate (error < {r['success_threshold']:g} m): {100 * r['success_rate']:.1f} %",
       f"  final box angle off the nearest resting orientation [rad]: mean {r['final_theta_off_resting_mean']:.4f}",
   ]
+  if "end_place_counts" in r:
+    c = r["end_place_counts"]
+    lines.append(f"  boxes ended: {c['floor']} on the floor, {c['short']} on the step short of the goal, "
+                 f"{c['goal']} at the goal, {c['past']} past it")
   if r["nonfinite_episodes"]:
     lines.append(f"  {r['nonfinite_episodes']} episodes ended in a non-finite state")
   return "\n".join(lines)

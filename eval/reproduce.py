@@ -97,16 +97,19 @@ def mean_std(values) -> dict:
 
 def table3(results: dict) -> dict:
   """The four columns: each the mean ± std over seeds of that seed's mean final error, and success rate."""
+  from eval.rollout import END_PLACES
   table = {}
   for key, _ in COLUMNS:
     rows = results[key]
     table[key] = {"position_error": mean_std([r["position_error_mean"] for r in rows]),
                   "success_rate": mean_std([r["success_rate"] for r in rows]),
-                  "episodes_per_seed": rows[0]["episodes"], "paper_position_error": PAPER[key]}
+                  "episodes_per_seed": rows[0]["episodes"], "paper_position_error": PAPER[key],
+                  "end_place_counts": {p: sum(r["end_place_counts"][p] for r in rows) for p in END_PLACES}}
   return table
 
 
 def table3_markdown(table: dict, scale: dict, hardware: str) -> str:
+  from eval.rollout import END_PLACES
   head = "| | " + " | ".join(label for _, label in COLUMNS) + " |"
   rule = "|---|" + "---|" * len(COLUMNS)
 
@@ -122,6 +125,8 @@ def table3_markdown(table: dict, scale: dict, hardware: str) -> str:
       row(f"success rate (error < {scale['success_threshold']:g} m), mean ± std",
           lambda c: f"{100 * c['success_rate']['mean']:.1f} ± {100 * c['success_rate']['std']:.1f} %"),
       row("seeds × episodes", lambda c: f"{c['position_error']['n']} × {c['episodes_per_seed']}"),
+      row("boxes ended on the floor / on the step short of the goal / at the goal / past it, all seeds",
+          lambda c: " / ".join(str(c["end_place_counts"][p]) for p in END_PLACES)),
       "",
       f"Policies: {scale['eval']['episodes']} episodes per seed from G1 validation states (seed "
       f"{scale['eval']['seed']}), {scale['eval']['horizon']} control steps each; a seed's number is its mean "

@@ -58,12 +58,27 @@ def compiled_rollout(task: TaskSpec, solver_iterations: int, float64: bool, hori
   return jax.jit(lambda params, normalizer, states: policy_rollout(env, params, normalizer, states, horizon))
 
 
+END_PLACES = ("floor", "short", "goal", "past")
+"""Where an episode's box ends, in the order of the task: still on the floor (not up on the step), on the
+step short of the goal, at the goal (the success threshold), on or off the step past the goal."""
+
+
+def end_places(final_states, task: TaskSpec) -> list[str]:
+  """`END_PLACES` of each final 12-dim state. Up on the step means the centre at least half a box side
+  above the step's top face (a box leaning on the riser is not)."""
+  s = np.asarray(final_states, dtype=float)
+  error = np.linalg.norm(s[:, :2] - np.asarray(task.goal_pose[:2]), axis=1)
+  on_step = (s[:, 0] >= task.step_x) & (s[:, 1] >= task.step_height + 0.9 * task.box_half)
+  return ["goal" if e < task.goal_threshold else "past" if x > task.goal_pose[0] else
+          "short" if up else "floor" for e, x, up in zip(error, s[:, 0], on_step)]
+
+
 def final_metrics(final_states, task: TaskSpec) -> dict:
   """Table 3's metric and what goes with it, from final 12-dim states (E, 12).
 
   position error: ‖(x_o, z_o) − goal‖ in metres (the goal's θ is free, paper 5.1); success: error below
   the task's goal threshold; orientation: final θ_o in radians, and its distance to the nearest resting
-  orientation (a multiple of π/2: the box is a square).
+  orientation (a multiple of π/2: the box is a square); where each box ended (`end_places`).
   """
   s = np.asarray(final_states, dtype=float)
   error = np.linalg.norm(s[:, :2] - np.asarray(task.goal_pose[:2]), axis=1)
@@ -85,6 +100,8 @@ def final_metrics(final_states, task: TaskSpec) -> dict:
       "final_theta": [float(v) for v in theta],
       "final_theta_off_resting": [float(v) for v in off_rest],
       "final_theta_off_resting_mean": float(np.mean(off_rest)),
+      "end_place": (places := end_places(s, task)),
+      "end_place_counts": {p: places.count(p) for p in END_PLACES},
       "final_box_pose": [[float(v) for v in row[:3]] for row in s],
       "final_finger_pose": [[float(v) for v in row[3:6]] for row in s],
   }

@@ -15,6 +15,7 @@ import pytest
 from boxstep.cli import main
 from boxstep_brax.env import BoxStepEnv
 from boxstep_brax.sampler import sample_states, sampling_regions
+from eval.rollout import end_places
 from eval.scales import SCALES
 
 EPISODES, HORIZON = SCALES["test"]["eval"]["episodes"], SCALES["test"]["eval"]["horizon"]
@@ -84,6 +85,20 @@ def test_eval_writes_every_field_and_matches_a_direct_rollout(run_dir, tmp_path,
   assert r["position_error_median"] == pytest.approx(np.median(errors), abs=1e-9)
   assert r["success_rate"] == pytest.approx(np.mean(errors < 0.05))
   np.testing.assert_allclose(r["final_theta"], final[:, 2], atol=1e-9)
+  # A few steps from G1: every box is still on the floor, and the report says so.
+  assert r["end_place"] == ["floor"] * EPISODES and r["end_place_counts"]["floor"] == EPISODES
+  assert f"boxes ended: {EPISODES} on the floor" in printed
+
+
+def test_end_places_in_the_order_of_the_task(task):
+  half, up = task.box_half, task.step_height + task.box_half
+  gx, gz = task.goal_pose[:2]
+  rows = [(0.3, half), (task.step_x - 0.05, 0.3),  # on the floor; leaning on the riser, not up on the step
+          (task.step_x + 0.05, up), (gx - 0.2, up),  # up on the step, short of the goal
+          (gx + 0.03, gz), (gx + 0.5, up), (task.step_end + 0.5, half)]  # at the goal; past it, on and off
+  states = np.zeros((len(rows), 12))
+  states[:, :2] = rows
+  assert end_places(states, task) == ["floor", "floor", "short", "short", "goal", "past", "past"]
 
 
 def test_eval_from_g2_starts_on_the_step_and_says_so(run_dir, plan, tmp_path, capsys):
