@@ -7,7 +7,13 @@ so index k is k control steps into the plan. The targets are `guidance.guidance_
 transit_speed)`: the plan's states with a finger transit round the box at each relocation (none with
 `transit_speed = 0`). Unguided, the target is the goal and the plan is not needed.
 
-State bookkeeping: `state.info['plan_index']` (int32) is the index of the target of the current state;
+With `episode_transits` (guided, `transit_speed > 0`), an episode whose finger would have to pass through the
+box to reach its first target's contact starts with a transit of its own round the box
+(`guidance.episode_transit`): the box target holds the box where it started, the finger target travels at
+`transit_speed`, and the plan index starts advancing when the transit is done.
+
+State bookkeeping: `state.info['plan_index']` (int32) is the index of the target of the current state (during
+an episode's own transit, the index it resumes at); `state.info['episode_step']` counts control steps;
 `state.metrics` holds each unweighted term of eq. (1) as `loss/og`, `loss/oo`, `loss/mm`, `loss/ov`,
 `loss/mv`, `loss/mo` and the weighted sum as `loss/total`, so a trainer can log every term. A reset's
 reward is 0 (Brax's convention); its metrics are those of the initial state against its target.
@@ -25,11 +31,13 @@ import jax.numpy as jp
 from brax.envs.base import Env, State, Wrapper
 
 from boxstep_brax.errors import BoxstepError
-from boxstep_brax.guidance import guidance_targets
+from boxstep_brax.guidance import episode_transit, guidance_targets, path_point
 from boxstep_brax.loss import GUIDED, UNGUIDED, LossWeights, loss_terms, nearest_plan_index, weighted_sum
 from boxstep_brax.plan import Plan, check_plan_task
 
 PLAN_INDEX = "plan_index"
+EPISODE_STEP = "episode_step"
+TRANSIT, TRANSIT_STEPS = "transit", "transit_steps"
 
 
 def state_vector(pipeline_state) -> jax.Array:
@@ -42,8 +50,10 @@ class PlanRewardWrapper(Wrapper):
   """Reward −L(x, x_d) with the target x_d following `plan` (guided) or fixed at the goal (unguided)."""
 
   def __init__(self, env: Env, plan: Plan | None = None, weights: LossWeights | None = None,
-               guided: bool = True, transit_speed: float = 0.0):
+               guided: bool = True, transit_speed: float = 0.0, episode_transits: bool = False):
     super().__init__(env)
+    if episode_transits and not (guided and transit_speed > 0):
+      raise BoxstepError("PlanRewardWrapper: episode transits need guided mode and a transit_speed > 0")
     task = getattr(env.unwrapped, "task", None)
     if task is None:
       raise BoxstepError("PlanRewardWrapper needs a BoxStepEnv (an env with a .task) underneath")
@@ -62,6 +72,8 @@ class PlanRewardWrapper(Wrapper):
       # The goal as the only target; the finger part of it is never weighted (w_mm = 0).
       configs = jp.concatenate([jp.asarray(task.goal_pose), jp.zeros(3)])[None]
     self.task = task
+    self.transit_speed = float(transit_speed)
+    self.episode_transits = episode_transits
     self.weights = weights
     self.guided = guided
     self.plan_configs = configs  # (N, 6) target configurations (box pose, finger pose); N = 1 unguided
@@ -89,22 +101,45 @@ class PlanRewardWrapper(Wrapper):
 
   def step(self, state: State, action: jax.Array) -> State:
     next_state = self.env.step(state, action)
-    index = jp.minimum(state.info[PLAN_INDEX] + 1, self.plan_length - 1)
-    terms = self._terms(next_state, index)
+    info = dict(next_state.info, **self.next_info(state.info))
+    terms = self._terms(next_state, info)
     metrics = dict(next_state.metrics, **self._metrics(terms))
-    info = dict(next_state.info, **{PLAN_INDEX: index})
     return next_state.replace(reward=-weighted_sum(terms, self.weights), metrics=metrics, info=info)
 
   def _start(self, state: State) -> State:
-    index = self.first_index(state_vector(state.pipeline_state))
-    terms = self._terms(state, index)
+    x = state_vector(state.pipeline_state)
+    index = self.first_index(x)
+    info = dict(state.info, **{PLAN_INDEX: index, EPISODE_STEP: jp.zeros((), jp.int32)})
+    if self.episode_transits:
+      transit, steps = episode_transit(x, self.target(index), self.task, self.transit_speed)
+      info.update({TRANSIT: transit, TRANSIT_STEPS: steps})
+    terms = self._terms(state, info)
     metrics = dict(state.metrics, **self._metrics(terms))
-    info = dict(state.info, **{PLAN_INDEX: index})
     return state.replace(reward=jp.zeros_like(state.reward), metrics=metrics, info=info)
 
-  def _terms(self, state: State, index):
+  def next_info(self, info) -> dict:
+    """The plan index and step count one control step on: the index holds during an episode's own transit
+    and then advances one a step, clamped at the last target."""
+    k = info[EPISODE_STEP] + 1
+    index = jp.minimum(info[PLAN_INDEX] + 1, self.plan_length - 1)
+    if self.episode_transits:
+      index = jp.where(k > info[TRANSIT_STEPS], index, info[PLAN_INDEX])
+    return {PLAN_INDEX: index, EPISODE_STEP: k}
+
+  def current_target(self, info) -> jax.Array:
+    """x_d of the state whose info this is: the plan's (or transit table's) target, or, during an episode's
+    own transit, the box where it started and the finger on its way round."""
+    table = self.target(info[PLAN_INDEX])
+    if not self.episode_transits:
+      return table
+    k, steps, transit = info[EPISODE_STEP], info[TRANSIT_STEPS], info[TRANSIT]
+    finger = path_point(transit, transit.length * jp.minimum(k / jp.maximum(steps, 1), 1.0))
+    moving = jp.concatenate([transit.box, finger, table[5:6]])
+    return jp.where(k < steps, moving, table)
+
+  def _terms(self, state: State, info):
     x = state_vector(state.pipeline_state)
-    return loss_terms(x, self.target(index), self._goal, self.weights, self.task)
+    return loss_terms(x, self.current_target(info), self._goal, self.weights, self.task)
 
   def _metrics(self, terms) -> dict[str, jax.Array]:
     return dict(terms.as_metrics(), **{"loss/total": weighted_sum(terms, self.weights)})

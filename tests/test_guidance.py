@@ -102,3 +102,122 @@ def test_the_guided_reward_targets_the_transit(plan):
   middle = int(np.flatnonzero(in_transit)[in_transit.sum() // 2])
   x = np.concatenate([targets[middle], np.zeros(6)])
   assert int(with_transit.first_index(x)) == middle
+
+
+# -- an episode's own transit (JAX) ------------------------------------------------------------------
+
+def jax_points(box, start, end, speed=SPEED):
+  """The JAX transit sampled as `relocation_transit` samples its path: n steps of equal length."""
+  from boxstep_brax.guidance import path_point, transit_round_box
+  with jax.enable_x64(True):
+    tr = transit_round_box(np.asarray(box, float), np.asarray(start, float), np.asarray(end, float), T)
+    n = int(np.ceil(float(tr.length) / (speed * T.control_dt)))
+    return np.stack([np.asarray(path_point(tr, j * tr.length / n)) for j in range(1, n)])
+
+
+def test_the_jax_transit_takes_the_numpy_path(plan):
+  k = int(np.flatnonzero(plan.relocation)[0])
+  floor_box, turned = np.array([0.0, T.box_half, 0.0]), np.array([0.0, 0.6, 0.3])
+  rot = np.array([[np.cos(0.3), np.sin(0.3)], [-np.sin(0.3), np.cos(0.3)]])
+  off = T.box_half + T.finger_radius
+  cases = [(plan.box[k - 1], plan.finger[k - 1, :2], plan.finger[k, :2]),
+           (floor_box, side(floor_box, "left"), side(floor_box, "top")),
+           (floor_box, side(floor_box, "left"), side(floor_box, "right")),  # over the top, not through the floor
+           (turned, turned[:2] + rot @ np.array([-off, 0.0]), turned[:2] + rot @ np.array([off, 0.0]))]
+  for box, start, end in cases:
+    expected = relocation_transit(box, start, end, T, SPEED)
+    np.testing.assert_allclose(jax_points(box, start, end), expected, atol=1e-9)
+
+
+def test_a_straight_way_through_the_box_is_told_from_one_past_it():
+  from boxstep_brax.guidance import crosses_box
+  box = np.array([1.8, T.step_height + T.box_half, 0.0])  # on the step
+  top, rear = side(box, "top"), side(box, "left")
+  assert bool(crosses_box(box, top, rear - [0.0, 0.1], T))
+  assert not bool(crosses_box(box, rear, rear - [0.0, 0.1], T))         # down the rear face
+  assert not bool(crosses_box(box, top, top + [0.2, 0.0], T))           # along the top face
+  assert not bool(crosses_box(box, rear - [0.3, 0.0], rear - [0.1, 0.0], T))  # in free space behind it
+
+
+@pytest.fixture(scope="module")
+def top_face_episode(plan):
+  """A finger on the top face of a box on the step (Algorithm 1's top-face sample), with its first targets."""
+  from boxstep_brax.env import BoxStepEnv
+  from boxstep_brax.loss import GUIDED
+  from boxstep_brax.reward import PlanRewardWrapper
+
+  wrapper = PlanRewardWrapper(BoxStepEnv(T, solver_iterations=1), plan, GUIDED, transit_speed=SPEED,
+                              episode_transits=True)
+  box = np.array([1.8, T.step_height + T.box_half, 0.0])
+  x0 = np.concatenate([box, side(box, "top") + [0.05, 0.02], [0.0], np.zeros(6)])
+  with jax.enable_x64(True):
+    from boxstep_brax.guidance import episode_transit
+    from boxstep_brax.reward import EPISODE_STEP, PLAN_INDEX, TRANSIT, TRANSIT_STEPS
+    index = wrapper.first_index(x0)
+    transit, steps = episode_transit(x0, wrapper.target(index), T, SPEED)
+    info = {PLAN_INDEX: index, EPISODE_STEP: np.int32(0), TRANSIT: transit, TRANSIT_STEPS: steps}
+    infos, targets = [info], [np.asarray(wrapper.current_target(info))]
+    for _ in range(int(steps) + 3):
+      info = dict(info, **wrapper.next_info(info))
+      infos.append(info)
+      targets.append(np.asarray(wrapper.current_target(info)))
+  return wrapper, x0, int(index), int(steps), infos, np.stack(targets)
+
+
+def test_an_episode_from_the_top_face_starts_with_a_transit_of_its_own(top_face_episode):
+  wrapper, x0, index, steps, infos, targets = top_face_episode
+  first = np.asarray(wrapper.target(index))
+  assert first[3] < first[0] - T.box_half  # the nearest plan state has the finger behind the box
+  assert steps > 0
+  during = targets[:steps]
+  np.testing.assert_allclose(during[:, 0:3], np.tile(x0[0:3], (steps, 1)))  # the box held where it starts
+  np.testing.assert_allclose(during[0, 3:5], x0[3:5])  # from the finger where it is
+  # To the target's contact point moved with the box (the box starts a little off the plan's box).
+  end = x0[0:2] + first[3:5] - first[0:2]
+  moves = np.linalg.norm(np.diff(np.vstack([during[:, 3:5], end]), axis=0), axis=1)
+  assert moves.max() <= SPEED * T.control_dt + 1e-9
+  assert clear_of_box_and_ground(during[1:, 3:5], x0[0:3])
+  # Then the plan from the nearest state on, one index a step; the plan index waited for the transit.
+  assert [int(i["plan_index"]) for i in infos[:steps + 1]] == [index] * (steps + 1)
+  np.testing.assert_allclose(targets[steps], first)
+  np.testing.assert_allclose(targets[steps + 1], np.asarray(wrapper.target(index + 1)))
+
+
+def test_a_finger_already_behind_the_box_gets_no_transit(plan, top_face_episode):
+  from boxstep_brax.guidance import episode_transit
+  wrapper = top_face_episode[0]
+  box = np.array([1.8, T.step_height + T.box_half, 0.0])
+  x0 = np.concatenate([box, side(box, "left") + [-0.02, 0.05], [0.0], np.zeros(6)])
+  with jax.enable_x64(True):
+    _, steps = episode_transit(x0, wrapper.target(wrapper.first_index(x0)), T, SPEED)
+  assert int(steps) == 0
+
+
+def test_episode_transits_need_a_speed(plan):
+  from boxstep_brax.env import BoxStepEnv
+  from boxstep_brax.errors import BoxstepError
+  from boxstep_brax.loss import GUIDED
+  from boxstep_brax.reward import PlanRewardWrapper
+  from train.config import TrainConfig
+
+  with pytest.raises(BoxstepError, match="transit_speed > 0"):
+    PlanRewardWrapper(BoxStepEnv(T, solver_iterations=1), plan, GUIDED, episode_transits=True)
+  with pytest.raises(BoxstepError, match="episode_transits needs relocation_transit_speed"):
+    TrainConfig.create(overrides=["episode_transits=true"])
+
+
+def test_the_wrapper_steps_an_episode_through_its_transit(top_face_episode):
+  wrapper, x0, index, steps, _, targets = top_face_episode
+
+  def run(x):
+    state = wrapper.reset_to(x)
+    first = (state.metrics["loss/mm"], state.info["transit_steps"])
+    for _ in range(3):
+      state = wrapper.step(state, np.zeros(3))
+    return first, state.info["plan_index"], state.info["episode_step"], state.metrics["loss/mm"], state.reward
+
+  with jax.enable_x64(True):
+    (mm0, n), plan_index, k, mm3, reward = jax.jit(run)(x0)
+  assert float(mm0) == 0.0 and int(n) == steps  # the transit starts at the finger
+  assert int(plan_index) == index and int(k) == 3 and np.isfinite(float(reward))
+  assert float(mm3) > 0.0  # the target has moved on, the finger (no force) has not

@@ -25,7 +25,7 @@ RUN_ONLY_FIELDS = frozenset({"epochs", "checkpoint_every", "keep_checkpoints", "
 
 # Settings added after runs had been saved, and what those runs did (they tracked the plan's relocations as
 # instant jumps): a default that changes later must not change what an old run reads as.
-SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0}
+SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0, "episode_transits": False}
 
 
 class TrainConfig(pydantic.BaseModel):
@@ -59,6 +59,10 @@ class TrainConfig(pydantic.BaseModel):
   # jump as it stands (0.5 m/s takes the 0.8 m round the box's top in 1.6 s). Off by default: in the runs that tried 0.5 (results/cpu-2026-12-15, "A plan with one
   # relocation") the policy still did not get round the box.
   relocation_transit_speed: float = pydantic.Field(0.0, ge=0.0, allow_inf_nan=False)
+  # With a transit speed: an episode whose finger would pass through the box to reach its first target (a
+  # top-face sample on the step, whose nearest plan state has the finger behind the box) starts with a
+  # transit of its own round the box (guidance.episode_transit). Off by default: not yet shown to help.
+  episode_transits: bool = False
   # Physics. float64 by default: in float32, MJX's gradients through a box landing on the floor with a
   # sideways velocity (as Algorithm 1's lifted samples do) come out NaN; in float64 they are finite.
   solver_iterations: int = pydantic.Field(6, ge=1)
@@ -117,6 +121,13 @@ class TrainConfig(pydantic.BaseModel):
       raise ValueError(f"dagger_rollouts={self.dagger_rollouts} must divide batch_size={self.batch_size}")
     return self
 
+  @pydantic.model_validator(mode="after")
+  def _episode_transits_need_a_speed(self):
+    if self.episode_transits and self.relocation_transit_speed <= 0:
+      raise ValueError("episode_transits needs relocation_transit_speed > 0 (the speed the finger target "
+                       "travels at)")
+    return self
+
   @classmethod
   def saved(cls, values: dict[str, Any]) -> "TrainConfig":
     """A run directory's config.json: a key it lacks takes the value that setting had before it existed
@@ -126,13 +137,13 @@ class TrainConfig(pydantic.BaseModel):
   def epoch_settings(self) -> dict[str, Any]:
     """The settings an epoch computes from: trainers that agree on these share compiled functions, and
     `--resume` refuses a change to them. Left out: RUN_ONLY_FIELDS (but a cosine schedule decays over
-    `epochs`, so it stays) and, in unguided mode, `guided_w_og` and `relocation_transit_speed`, which only
-    the guided loss reads."""
+    `epochs`, so it stays) and, in unguided mode, `guided_w_og`, `relocation_transit_speed` and
+    `episode_transits`, which only the guided loss reads."""
     skip = set(RUN_ONLY_FIELDS)
     if self.lr_schedule == "cosine":
       skip.discard("epochs")
     if self.mode == "unguided":
-      skip.update({"guided_w_og", "relocation_transit_speed"})
+      skip.update({"guided_w_og", "relocation_transit_speed", "episode_transits"})
     return {k: v for k, v in self.model_dump().items() if k not in skip}
 
   def to_json(self) -> str:

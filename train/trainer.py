@@ -64,7 +64,8 @@ def loss_weights(config: TrainConfig):
 def make_env(plan: Plan, config: TrainConfig) -> PlanRewardWrapper:
   env = BoxStepEnv(plan.task, solver_iterations=config.solver_iterations, float64=config.float64)
   return PlanRewardWrapper(env, plan, loss_weights(config), guided=config.mode == "guided",
-                           transit_speed=config.relocation_transit_speed)
+                           transit_speed=config.relocation_transit_speed,
+                           episode_transits=config.episode_transits and config.mode == "guided")
 
 
 def make_optimizer(config: TrainConfig) -> optax.GradientTransformation:
