@@ -61,7 +61,9 @@ class TrainConfig(pydantic.BaseModel):
   relocation_transit_speed: float = pydantic.Field(0.0, ge=0.0, allow_inf_nan=False)
   # With a transit speed: an episode whose finger would pass through the box to reach its first target (a
   # top-face sample on the step, whose nearest plan state has the finger behind the box) starts with a
-  # transit of its own round the box (guidance.episode_transit). Off by default: not yet shown to help.
+  # transit of its own round the box (guidance.episode_transit). Off by default: in the one run that tried it
+  # (warm-started, CPU; results/cpu-2026-12-15, last section) 7 of 16 policies got the finger behind the box,
+  # none reached the goal; not yet shown from scratch or over seeds.
   episode_transits: bool = False
   # Physics. float64 by default: in float32, MJX's gradients through a box landing on the floor with a
   # sideways velocity (as Algorithm 1's lifted samples do) come out NaN; in float64 they are finite.
