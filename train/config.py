@@ -62,8 +62,8 @@ class TrainConfig(pydantic.BaseModel):
   # With a transit speed: an episode whose finger would pass through the box to reach its first target (a
   # top-face sample on the step, whose nearest plan state has the finger behind the box) starts with a
   # transit of its own round the box (guidance.episode_transit). Off by default: in the one run that tried it
-  # (warm-started, CPU; results/cpu-2026-12-15, last section) 7 of 16 policies got the finger behind the box,
-  # none reached the goal; not yet shown from scratch or over seeds.
+  # (warm-started, CPU; results/cpu-2026-12-15, last section) 7 of 16 episodes got the finger behind the box
+  # at one checkpoint and none 1430 epochs later; none reached the goal.
   episode_transits: bool = False
   # Physics. float64 by default: in float32, MJX's gradients through a box landing on the floor with a
   # sideways velocity (as Algorithm 1's lifted samples do) come out NaN; in float64 they are finite.
