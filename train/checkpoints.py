@@ -68,8 +68,6 @@ class RunDirectory:
                init_from: dict | None = None):
     self.path = Path(path)
     self.config = config
-    if resume and init_from is not None:
-      raise BoxstepError("--init-from starts a new run and --resume continues one: pass one of them")
     if resume:
       if not (self.path / "config.json").is_file():
         raise BoxstepError(f"{self.path}: nothing to resume (no run there)")
