@@ -308,6 +308,8 @@ def _train_one(plan, config, run_dir: Path, no_progress: bool) -> list[dict]:
     bar.set_postfix_str(f"loss {row['loss']:.3g}", refresh=False)
     if no_progress and (epoch % 25 == 0 or epoch == config.epochs - 1):
       val = f", validation {row['validation_loss']:.4g}" if "validation_loss" in row else ""
+      if "validation_final_error" in row:
+        val += f", final error {row['validation_final_error']:.3g} m"
       print(f"      {label} epoch {epoch}: loss {row['loss']:.4g}{val}", flush=True)
 
   resume = (run_dir / "config.json").is_file()

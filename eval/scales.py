@@ -15,6 +15,9 @@ evaluation settings. Seeds default to `seeds`; `--seeds K` replaces it.
 - cpu:   the same batches, 3000 epochs. Measured (2026-12-15, 2 cores): guided 76 min of training on cores
          shared with a second run, unguided ~0.85 s an epoch alone (~43 min for 3000). Guided training needed
          ~1500 epochs before its policy pivoted the box onto the step; see results/cpu-2026-12-15.
+- quick, cpu and paper choose the best checkpoint (the one `reproduce` evaluates) by the final error of a
+         750-step validation rollout, the evaluation's own measure and horizon (TrainConfig
+         .validation_rollout_steps): 20 s more compile and ~1.2 s a validation of 16 states on 2 CPU cores.
 - paper: GPU-sized: the batch and epochs of a real run, three seeds (Table 3's mean ± std over seeds).
 """
 
@@ -37,7 +40,7 @@ SCALES: dict[str, dict] = {
     },
     "quick": {
         "train": {"batch_size": 32, "horizon": 32, "epochs": 150, "validation_size": 16, "validation_every": 10,
-                  "checkpoint_every": 25, "dagger_stride": 8},
+                  "checkpoint_every": 25, "dagger_stride": 8, "validation_rollout_steps": 750},
         "seeds": 1,
         "eval": {"episodes": 16, "horizon": 750, "seed": 0},
         "baseline": {"settle_steps": 150},
@@ -47,7 +50,7 @@ SCALES: dict[str, dict] = {
     },
     "paper": {
         "train": {"batch_size": 1024, "horizon": 64, "epochs": 1500, "validation_size": 128,
-                  "validation_every": 10, "checkpoint_every": 100},
+                  "validation_every": 10, "checkpoint_every": 100, "validation_rollout_steps": 750},
         "seeds": 3,
         "eval": {"episodes": 128, "horizon": 750, "seed": 0},
         "baseline": {"settle_steps": 150},

@@ -259,6 +259,39 @@ def test_a_bad_warm_start_is_refused_before_anything_is_written(tiny_run, plan, 
   assert not any((tmp_path / name).exists() for name in "abc")
 
 
+def test_a_validation_rollout_chooses_the_best_checkpoint_by_final_error(tiny_run, plan, tmp_path):
+  _, config, _, _ = tiny_run
+  config = config.model_copy(update={"validation_rollout_steps": 3})
+  out = tmp_path / "final_error"
+  with compiles_logged() as compiled:
+    train(plan=plan, config=config, checkpoint_dir=out)
+  assert "jit(_epoch_step)" not in compiled, compiled  # the rollout's length is not an epoch setting
+  validated = [r for r in checkpoints.read_metrics(out) if "validation_loss" in r]
+  assert [r["epoch"] for r in validated] == [0, 2, 4]
+  assert all(0.0 <= r["validation_success"] <= 1.0 for r in validated)
+  best = min(validated, key=lambda r: r["validation_final_error"])
+  assert checkpoints.checkpoint_steps(out)["best"] == [best["epoch"]]
+  # The logged error is Table 3's metric of the saved policy: a Python loop of jitted env steps from the
+  # validation states gives the same number.
+  params, normalizer, saved, _, epoch = checkpoints.load_policy(out, "best")
+  assert epoch == best["epoch"] and saved.best_metric == "validation_final_error"
+  with jax.enable_x64(config.float64):
+    trainer = get_trainer(plan, config)
+    env, policy = trainer.env.unwrapped, networks.make_policy(params, normalizer)
+    step = jax.jit(jax.vmap(lambda s: env.step(s, policy(s.obs))))
+    state = jax.vmap(env.reset_to)(trainer.validation_states)
+    for _ in range(config.validation_rollout_steps):
+      state = step(state)
+    error = np.linalg.norm(np.asarray(state.obs)[:, :2] - np.asarray(plan.task.goal_pose[:2]), axis=1)
+  np.testing.assert_allclose(best["validation_final_error"], error.mean(), rtol=1e-9)
+  assert best["validation_success"] == np.mean(error < plan.task.goal_threshold)
+  # The best checkpoint would mean something else: a resume refuses another rollout length or none.
+  for steps in (4, 0):
+    with pytest.raises(BoxstepError, match=r"different config \(validation_rollout_steps\)"):
+      train(plan=plan, config=config.model_copy(update={"validation_rollout_steps": steps}), checkpoint_dir=out,
+            resume=True)
+
+
 def test_resume_compares_only_what_an_epoch_computes_from(plan, tmp_path):
   unguided = TrainConfig(mode="unguided", batch_size=4, horizon=4, guided_w_og=1.0)
   checkpoints.RunDirectory(tmp_path / "u", unguided, plan)

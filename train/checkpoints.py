@@ -5,7 +5,7 @@
   RUN/metrics.jsonl        one JSON object per epoch
   RUN/tb/                  TensorBoard events
   RUN/checkpoints/latest/  every `checkpoint_every` epochs and at the end; the last `keep_checkpoints`
-  RUN/checkpoints/best/    the best by validation loss
+  RUN/checkpoints/best/    the best by validation loss, or by final error (TrainConfig.best_metric)
   RUN/init_from.json       only in a run started from another run's parameters: which run and checkpoint
 
 A checkpoint holds the policy parameters, the optimizer state, the observation normalizer, the non-finite
@@ -34,10 +34,10 @@ INIT_FROM = "init_from.json"
 _ABSENT = object()  # a setting one of two configs leaves out
 
 
-def _manager(path: Path, keep: int, best: bool) -> ocp.CheckpointManager:
+def _manager(path: Path, keep: int, best_metric: str | None = None) -> ocp.CheckpointManager:
   options = ocp.CheckpointManagerOptions(
       max_to_keep=keep, create=True, enable_async_checkpointing=False,
-      best_fn=(lambda m: m["validation_loss"]) if best else None, best_mode="min")
+      best_fn=(lambda m: m[best_metric]) if best_metric else None, best_mode="min")
   return ocp.CheckpointManager(path.absolute(), options=options)
 
 
@@ -72,7 +72,7 @@ class RunDirectory:
       if not (self.path / "config.json").is_file():
         raise BoxstepError(f"{self.path}: nothing to resume (no run there)")
       saved = TrainConfig.saved(json.loads((self.path / "config.json").read_text()))
-      before, now = saved.epoch_settings(), config.epoch_settings()
+      before, now = saved.resume_settings(), config.resume_settings()
       changed = sorted(k for k in before.keys() | now.keys() if before.get(k, _ABSENT) != now.get(k, _ABSENT))
       if changed:
         raise BoxstepError(f"{self.path}: --resume with a different config ({', '.join(changed)})")
@@ -93,8 +93,8 @@ class RunDirectory:
       if init_from is not None:
         (self.path / INIT_FROM).write_text(json.dumps(init_from, indent=2, sort_keys=True))
     ckpt = self.path / "checkpoints"
-    self.latest = _manager(ckpt / LATEST, config.keep_checkpoints, best=False)
-    self.best = _manager(ckpt / BEST, 1, best=True)
+    self.latest = _manager(ckpt / LATEST, config.keep_checkpoints)
+    self.best = _manager(ckpt / BEST, 1, best_metric=config.best_metric)
     self._writer = None
 
   @property
@@ -111,17 +111,19 @@ class RunDirectory:
     if epoch not in self.latest.all_steps():
       self.latest.save(epoch, args=ocp.args.StandardSave(_tree(state, epoch)), force=True)
 
-  def save_best(self, epoch: int, state, validation_loss: float) -> None:
+  def save_best(self, epoch: int, state, value: float) -> None:
+    """Saves `state` as the best, whose `config.best_metric` is `value`."""
     if epoch not in self.best.all_steps():
       self.best.save(epoch, args=ocp.args.StandardSave(_tree(state, epoch)),
-                     metrics={"validation_loss": float(validation_loss)}, force=True)
+                     metrics={self.config.best_metric: float(value)}, force=True)
 
-  def best_validation_loss(self) -> float:
-    step = self.best.best_step()
+  def best_value(self) -> float:
+    """The best checkpoint's `config.best_metric` (inf while there is none)."""
+    step, key = self.best.best_step(), self.config.best_metric
     if step is None:
       return float("inf")
-    rows = [r for r in self.read_metrics() if r.get("epoch") == step and "validation_loss" in r]
-    return rows[-1]["validation_loss"] if rows else float("inf")
+    rows = [r for r in self.read_metrics() if r.get("epoch") == step and key in r]
+    return rows[-1][key] if rows else float("inf")
 
   def restore_latest(self, template):
     """(state, epoch) of the latest checkpoint, or (template, -1) if the run died before its first one;

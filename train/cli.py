@@ -66,9 +66,11 @@ def run(args) -> int:
     bar.update(1)
     shown = {"loss": f"{row['loss']:.3g}", "|g|": f"{row['grad_norm']:.2g}"}
     if "validation_loss" in row:
-      progress.last_val = row["validation_loss"]
+      progress.last_val = row["validation_loss"], row.get("validation_final_error")
     if progress.last_val is not None:
-      shown["val"] = f"{progress.last_val:.3g}"
+      shown["val"] = f"{progress.last_val[0]:.3g}"
+      if progress.last_val[1] is not None:
+        shown["final err"] = f"{progress.last_val[1]:.3g} m"
     bar.set_postfix(shown)
     if args.no_progress and (epoch % 10 == 0 or epoch == config.epochs - 1):
       print(f"epoch {epoch}: " + ", ".join(f"{k} {v}" for k, v in shown.items()), flush=True)
@@ -83,9 +85,12 @@ def run(args) -> int:
   if metrics["stopped_by"] == "time_budget":
     print(f"stopped at epoch {metrics['last_epoch']} of {config.epochs}: time_budget_s={config.time_budget_s:g} "
           "spent (continue with --resume)")
-  vals = [(r["validation_loss"], r["epoch"]) for r in history if "validation_loss" in r]
+  key = config.best_metric
+  vals = [(r[key], r["epoch"]) for r in history if key in r and r[key] == r[key]]  # NaN != NaN
   if vals:
     best, at = min(vals)
-    print(f"best validation loss {best:.4g} at epoch {at}")
+    what = (f"validation final error {best:.4g} m after {config.validation_rollout_steps} steps"
+            if config.validation_rollout_steps else f"validation loss {best:.4g}")
+    print(f"best {what} at epoch {at} (this session's epochs)")
   print(f"checkpoints: {out / 'checkpoints'} (latest/ and best/); metrics: {out / 'metrics.jsonl'}")
   return 0

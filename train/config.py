@@ -25,7 +25,8 @@ RUN_ONLY_FIELDS = frozenset({"epochs", "checkpoint_every", "keep_checkpoints", "
 
 # Settings added after runs had been saved, and what those runs did (they tracked the plan's relocations as
 # instant jumps): a default that changes later must not change what an old run reads as.
-SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0, "episode_transits": False}
+SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0, "episode_transits": False,
+                                      "validation_rollout_steps": 0}
 
 
 class TrainConfig(pydantic.BaseModel):
@@ -72,8 +73,16 @@ class TrainConfig(pydantic.BaseModel):
   # Validation on fixed G1 states every `validation_every` epochs.
   validation_every: int = pydantic.Field(10, ge=1)
   validation_size: int = pydantic.Field(32, ge=1)
+  # > 0: each validation also rolls the validation states out for this many control steps (forward only)
+  # and logs the mean final distance of the box to the goal (`validation_final_error`) and the share under the
+  # goal threshold (`validation_success`); the best checkpoint is then the one with the least final error.
+  # 0: the best is the least validation loss. Why: the loss over N steps sees an episode's first N·dt
+  # seconds only; in the episode-transit run (results/cpu-2026-12-15) the best-by-loss checkpoint relocated
+  # the finger in none of 16 episodes, an earlier one in 7. Resume refuses a change (the best would mean
+  # something else).
+  validation_rollout_steps: int = pydantic.Field(0, ge=0)
   # Checkpoints every `checkpoint_every` epochs and at the end; the last `keep_checkpoints` are kept, and
-  # the best by validation loss.
+  # the best (`best_metric`).
   checkpoint_every: int = pydantic.Field(25, ge=1)
   keep_checkpoints: int = pydantic.Field(3, ge=1)
   # A non-finite loss or gradient skips the update; this many in a row stop the run.
@@ -136,12 +145,21 @@ class TrainConfig(pydantic.BaseModel):
     (SAVED_BEFORE_ADDED), not today's default, so an older run resumes and reads as it was trained."""
     return cls.validated({**SAVED_BEFORE_ADDED, **values})
 
+  @property
+  def best_metric(self) -> str:
+    """The validation figure the best checkpoint minimises (a metrics.jsonl key)."""
+    return "validation_final_error" if self.validation_rollout_steps else "validation_loss"
+
+  def resume_settings(self) -> dict[str, Any]:
+    """What `--resume` refuses to change: the epoch settings and what the best checkpoint is chosen by."""
+    return {**self.epoch_settings(), "validation_rollout_steps": self.validation_rollout_steps}
+
   def epoch_settings(self) -> dict[str, Any]:
-    """The settings an epoch computes from: trainers that agree on these share compiled functions, and
-    `--resume` refuses a change to them. Left out: RUN_ONLY_FIELDS (but a cosine schedule decays over
-    `epochs`, so it stays) and, in unguided mode, `guided_w_og`, `relocation_transit_speed` and
+    """The settings an epoch computes from: trainers that agree on these share compiled functions. Left
+    out: RUN_ONLY_FIELDS (but a cosine schedule decays over `epochs`, so it stays), the validation rollout's
+    length (its own compiled function) and, in unguided mode, `guided_w_og`, `relocation_transit_speed` and
     `episode_transits`, which only the guided loss reads."""
-    skip = set(RUN_ONLY_FIELDS)
+    skip = set(RUN_ONLY_FIELDS) | {"validation_rollout_steps"}
     if self.lr_schedule == "cosine":
       skip.discard("epochs")
     if self.mode == "unguided":

@@ -101,6 +101,9 @@ class Trainer:
     self.epoch_step = jax.jit(self._epoch_step)
     self.validation_loss = jax.jit(lambda ts: self._batch_loss(ts.params, ts.normalizer,
                                                                self.validation_states)[0])
+    # The rollout's length is static (one compile per length) and not part of the trainer's cache key:
+    # runs that differ in it share the compiled epoch.
+    self.validation_final_error = jax.jit(self._validation_final_error, static_argnums=1)
 
   # -- state ----------------------------------------------------------------------------------------
 
@@ -135,6 +138,20 @@ class Trainer:
     states = jax.lax.with_sharding_constraint(states, self.batch_sharding)
     losses, terms = jax.vmap(rollout)(states)
     return jp.mean(losses), jax.tree_util.tree_map(jp.mean, terms)
+
+  def _validation_final_error(self, state: TrainState, steps: int):
+    """(mean final box distance to the goal, share under the goal threshold) of the validation states
+    rolled out for `steps` control steps by the policy: Table 3's metric, forward only."""
+    policy = self.policy_fn(state.params, state.normalizer)
+    env = self.env.unwrapped
+    goal = jp.asarray(self.task.goal_pose[:2])
+
+    def final_box(x0):
+      final = jax.lax.fori_loop(0, steps, lambda _, s: env.step(s, policy(s.obs)), env.reset_to(x0))
+      return final.obs[:2]
+
+    error = jp.linalg.norm(jax.vmap(final_box)(self.validation_states) - goal, axis=1)
+    return jp.mean(error), jp.mean(error < self.task.goal_threshold)
 
   def draw_batch(self, key, state: TrainState):
     """Algorithm 2's batch B for one epoch, and what kind it is."""
@@ -295,7 +312,7 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_f
     start_epoch = last + 1
 
   history: list[dict] = []
-  best = run.best_validation_loss() if run is not None else float("inf")
+  best = run.best_value() if run is not None else float("inf")
   t_start = time.perf_counter()
   last_epoch = start_epoch - 1
   skipped_total = 0
@@ -319,11 +336,14 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_f
       validate = epoch % config.validation_every == 0 or final
       if validate:
         row["validation_loss"] = float(trainer.validation_loss(state))
+        if config.validation_rollout_steps:
+          error, success = trainer.validation_final_error(state, config.validation_rollout_steps)
+          row.update(validation_final_error=float(error), validation_success=float(success))
       history.append(row)
       if run is not None:
         run.log(row)
-        if validate and row["validation_loss"] < best:
-          best = row["validation_loss"]
+        if validate and row[config.best_metric] < best:  # a NaN is never the best
+          best = row[config.best_metric]
           run.save_best(epoch, state, best)
         if (epoch + 1) % config.checkpoint_every == 0 or final:
           run.save_latest(epoch, state)
