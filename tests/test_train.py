@@ -19,7 +19,7 @@ from boxstep_brax.geometry import finger_on_pushing_side
 from train import checkpoints, networks
 from train.config import TrainConfig
 from train.reset import MAX_BOX_SPEED, dagger_batch, trim_length
-from train.trainer import Trainer, get_trainer, train
+from train.trainer import Trainer, get_trainer, mean_of_finite_episodes, train
 
 from plans import step_plan
 
@@ -134,7 +134,8 @@ def test_run_writes_every_output(tiny_run):
   assert json.loads((out / "config.json").read_text()) == config.model_dump()
   rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
   assert [r["epoch"] for r in rows] == list(range(config.epochs))
-  for key in ("loss", "grad_norm", "loss/oo", "loss/mm", "loss/og", "dagger", "env_steps_per_s", "wall_time"):
+  for key in ("loss", "grad_norm", "loss/oo", "loss/mm", "loss/og", "dagger", "env_steps_per_s", "wall_time",
+              "nonfinite_episodes"):
     assert all(key in r for r in rows), key
   assert sum("validation_loss" in r for r in rows) >= 2
   assert list((out / "tb").glob("events.out.tfevents.*"))
@@ -414,11 +415,26 @@ def test_nonfinite_updates_are_skipped_and_stop_the_run(plan, tmp_path, monkeypa
   with pytest.raises(BoxstepError, match="2 non-finite losses or gradients in a row"):
     train(plan=plan, config=config, checkpoint_dir=out, progress_fn=lambda e, r: rows.append(r))
   assert [r["skipped"] for r in rows] == [True, True] and rows[-1]["skipped_total"] == 2
+  assert all(r["nonfinite_episodes"] == config.batch_size for r in rows)
   saved, *_ = checkpoints.load_policy(out, "latest")
   initial = networks.init_policy_params(jax.random.split(jax.random.PRNGKey(config.seed))[0], config.init_scale)
   for a, b in zip(jax.tree_util.tree_leaves(saved), jax.tree_util.tree_leaves(initial)):
     assert np.all(np.isfinite(a))
     np.testing.assert_array_equal(np.asarray(a), np.asarray(b))  # never updated with a NaN gradient
+
+
+def test_an_episode_with_a_nonfinite_loss_or_gradient_is_left_out_of_the_mean():
+  losses = jp.array([1.0, 2.0, jp.nan, 4.0])
+  terms = {"loss/oo": jp.array([0.5, 1.0, 1.5, 2.0])}
+  grads = {"w": jp.arange(24.0).reshape(4, 2, 3), "b": jp.array([[1.0], [2.0], [3.0], [jp.inf]])}
+  loss, mean_terms, grad, left_out = mean_of_finite_episodes(losses, terms, grads)
+  # Episode 2 has a NaN loss, episode 3 an infinite gradient entry: the means are over episodes 0 and 1.
+  assert int(left_out) == 2 and float(loss) == 1.5 and float(mean_terms["loss/oo"]) == 0.75
+  np.testing.assert_array_equal(grad["w"], (grads["w"][0] + grads["w"][1]) / 2)
+  np.testing.assert_array_equal(grad["b"], [1.5])
+  # None finite: NaN means, which the epoch step takes as a skipped update.
+  loss, _, grad, left_out = mean_of_finite_episodes(losses * jp.nan, terms, grads)
+  assert int(left_out) == 4 and np.isnan(float(loss)) and np.all(np.isnan(grad["w"]))
 
 
 def test_same_seed_gives_identical_metrics_on_cpu(tiny_run, plan):

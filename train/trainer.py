@@ -122,21 +122,23 @@ class Trainer:
 
   # -- the epoch ------------------------------------------------------------------------------------
 
+  def _episode_loss(self, params, normalizer, x0):
+    """−mean reward of one rollout of N steps from the 12-dim state x0; also the mean of each eq. (1) term."""
+    policy = self.policy_fn(params, normalizer)
+    env = self.env
+
+    def body(state, _):
+      state = env.step(state, policy(state.obs))
+      terms = {k: v for k, v in state.metrics.items() if k.startswith("loss/")}
+      return state, (state.reward, terms)
+
+    _, (rewards, terms) = jax.lax.scan(body, env.reset_to(x0), None, length=self.config.horizon)
+    return -jp.mean(rewards), jax.tree_util.tree_map(jp.mean, terms)
+
   def _batch_loss(self, params, normalizer, states):
     """−mean reward over |B| rollouts of N steps; also the mean of each eq. (1) term."""
-    policy = self.policy_fn(params, normalizer)
-    env, horizon = self.env, self.config.horizon
-
-    def rollout(x0):
-      def body(state, _):
-        state = env.step(state, policy(state.obs))
-        terms = {k: v for k, v in state.metrics.items() if k.startswith("loss/")}
-        return state, (state.reward, terms)
-      _, (rewards, terms) = jax.lax.scan(body, env.reset_to(x0), None, length=horizon)
-      return -jp.mean(rewards), jax.tree_util.tree_map(jp.mean, terms)
-
     states = jax.lax.with_sharding_constraint(states, self.batch_sharding)
-    losses, terms = jax.vmap(rollout)(states)
+    losses, terms = jax.vmap(self._episode_loss, in_axes=(None, None, 0))(params, normalizer, states)
     return jp.mean(losses), jax.tree_util.tree_map(jp.mean, terms)
 
   def _validation_final_error(self, state: TrainState, steps: int):
@@ -179,10 +181,14 @@ class Trainer:
     normalizer = state.normalizer
     if self.config.normalize_observations:
       normalizer = running_statistics.update(normalizer, states)
-    (loss, terms), grads = jax.value_and_grad(self._batch_loss, has_aux=True)(state.params, normalizer,
-                                                                              states)
+    # One gradient per episode, so that an episode whose contact solve blew up (a NaN loss or gradient) is
+    # left out of the mean instead of voiding the whole batch's update.
+    states = jax.lax.with_sharding_constraint(states, self.batch_sharding)
+    per_episode = jax.vmap(jax.value_and_grad(self._episode_loss, has_aux=True), in_axes=(None, None, 0))
+    (losses, terms), grads = per_episode(state.params, normalizer, states)
+    loss, terms, grads, nonfinite = mean_of_finite_episodes(losses, terms, grads)
     grad_norm = optax.global_norm(grads)
-    finite = jp.isfinite(loss) & jp.isfinite(grad_norm)
+    finite = (nonfinite < losses.shape[0]) & jp.isfinite(grad_norm)
     updates, opt_state = self.optimizer.update(grads, state.opt_state, state.params)
     params = optax.apply_updates(state.params, updates)
     # A non-finite loss or gradient is never applied: keep the old parameters and optimizer state.
@@ -190,8 +196,27 @@ class Trainer:
     new_state = TrainState(params=keep(params, state.params), opt_state=keep(opt_state, state.opt_state),
                            normalizer=keep(normalizer, state.normalizer),
                            nonfinite_in_a_row=jp.where(finite, 0, state.nonfinite_in_a_row + 1))
-    metrics = {"loss": loss, "grad_norm": grad_norm, "skipped": ~finite, **terms, **batch_info}
+    metrics = {"loss": loss, "grad_norm": grad_norm, "skipped": ~finite, "nonfinite_episodes": nonfinite, **terms,
+               **batch_info}
     return new_state, metrics
+
+
+def mean_of_finite_episodes(losses, terms, grads):
+  """(loss, terms, gradient, count left out): means over the episodes whose loss and every gradient entry
+  are finite (leading axis = episodes). With none finite, the means are NaN, and the epoch is skipped."""
+  leaves = jax.tree_util.tree_leaves(grads)
+  ok = jp.isfinite(losses)
+  for g in leaves:
+    ok &= jp.all(jp.isfinite(g.reshape(g.shape[0], -1)), axis=1)
+  count = jp.sum(ok)
+  denominator = jp.where(count > 0, count, jp.nan).astype(losses.dtype)
+
+  def mean(v):
+    mask = ok.reshape(ok.shape + (1,) * (v.ndim - 1))
+    return jp.sum(jp.where(mask, v, 0), axis=0) / denominator
+
+  return (mean(losses), jax.tree_util.tree_map(mean, terms), jax.tree_util.tree_map(mean, grads),
+          (losses.shape[0] - count).astype(jp.int32))
 
 
 class _GracefulInterrupt:
