@@ -435,6 +435,10 @@ def test_an_episode_with_a_nonfinite_loss_or_gradient_is_left_out_of_the_mean():
   # None finite: NaN means, which the epoch step takes as a skipped update.
   loss, _, grad, left_out = mean_of_finite_episodes(losses * jp.nan, terms, grads)
   assert int(left_out) == 4 and np.isnan(float(loss)) and np.all(np.isnan(grad["w"]))
+  # Each mean keeps its input's dtype (the policy's float32 parameters beside a float64 loss).
+  with jax.enable_x64(True):
+    _, _, grad, _ = mean_of_finite_episodes(jp.ones(4, jp.float64), {}, {"w": jp.ones((4, 2), jp.float32)})
+    assert grad["w"].dtype == jp.float32
 
 
 def test_same_seed_gives_identical_metrics_on_cpu(tiny_run, plan):

@@ -4,7 +4,8 @@ Modelled on `brax.training.agents.apg.train` — same shape of arguments and ret
 `(make_policy, params, metrics)` — but written for JAX ≥ 0.10 (Brax 0.14.2's APG calls the removed
 `jax.device_put_replicated`) and for the paper's epoch: each epoch draws a fresh batch of initial states
 (Algorithm 1 samples from G1 or G2, or a trimmed DAgger rollout of the current policy), simulates each for
-N control steps, and takes one optimizer step on −mean reward of the plan-conditioned wrapper (eq. 1).
+N control steps, and takes one optimizer step on −mean reward of the plan-conditioned wrapper (eq. 1),
+the mean over the episodes whose loss and gradient are finite.
 
 Brax's AutoResetWrapper would restart every episode from its first cached state, so it is not used: each
 epoch builds its env states with `reset_to` from the states it drew.
@@ -209,11 +210,11 @@ def mean_of_finite_episodes(losses, terms, grads):
   for g in leaves:
     ok &= jp.all(jp.isfinite(g.reshape(g.shape[0], -1)), axis=1)
   count = jp.sum(ok)
-  denominator = jp.where(count > 0, count, jp.nan).astype(losses.dtype)
+  denominator = jp.where(count > 0, count, jp.nan)
 
-  def mean(v):
+  def mean(v):  # in v's own dtype: float32 parameters must not come back float64 (a recompile, another state)
     mask = ok.reshape(ok.shape + (1,) * (v.ndim - 1))
-    return jp.sum(jp.where(mask, v, 0), axis=0) / denominator
+    return jp.sum(jp.where(mask, v, 0), axis=0) / denominator.astype(v.dtype)
 
   return (mean(losses), jax.tree_util.tree_map(mean, terms), jax.tree_util.tree_map(mean, grads),
           (losses.shape[0] - count).astype(jp.int32))
