@@ -119,7 +119,7 @@ def load_plan(path: str | os.PathLike) -> Plan:
       header_text = str(z["header"])
   except PlanFileError:
     raise
-  except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as e:
+  except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError, NotImplementedError) as e:
     raise PlanFileError(f"{where}: not a readable plan file ({type(e).__name__}: {e})") from None
   try:
     header = json.loads(header_text)

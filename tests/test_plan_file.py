@@ -67,6 +67,16 @@ def test_garbled_file_is_refused(saved):
   refused(saved, "not a readable plan file")
 
 
+def test_a_zip_entry_of_an_unknown_version_is_refused(saved):
+  # zipfile raises NotImplementedError (not BadZipFile) for a "version needed to extract" it does not know;
+  # the fuzz test found it.
+  data = bytearray(saved.read_bytes())
+  entry = data.find(b"PK\x01\x02")
+  data[entry + 6:entry + 8] = (109).to_bytes(2, "little")  # version 10.9
+  saved.write_bytes(bytes(data))
+  refused(saved, "not a readable plan file")
+
+
 def test_nan_states_are_refused(saved):
   box = contents(saved)["box"].copy()
   box[5, 1] = np.nan
