@@ -178,11 +178,14 @@ def restore(manager: ocp.CheckpointManager, step: int, template):
 
 
 def checkpoint_steps(run_dir: str | os.PathLike) -> dict[str, list[int]]:
-  """The saved epochs under latest/ and best/."""
+  """The saved epochs under latest/ and best/: the step folders Orbax finished (it writes
+  _CHECKPOINT_METADATA last; a process killed mid-save can leave a step folder without it, which is no
+  checkpoint)."""
   out = {}
   for kind in (LATEST, BEST):
     d = Path(run_dir) / "checkpoints" / kind
-    out[kind] = sorted(int(p.name) for p in d.iterdir() if p.is_dir() and p.name.isdigit()) if d.is_dir() else []
+    out[kind] = sorted(int(p.name) for p in d.iterdir() if p.is_dir() and p.name.isdigit()
+                       and (p / "_CHECKPOINT_METADATA").is_file()) if d.is_dir() else []
   return out
 
 
