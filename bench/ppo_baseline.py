@@ -34,18 +34,16 @@ import numpy as np
 from brax.envs.base import State, Wrapper
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from boxstep_brax.env import BoxStepEnv, run_policy
+from boxstep_brax.errors import BoxstepError
+from boxstep_brax.loss import UNGUIDED
+from boxstep_brax.plan import load_plan
+from boxstep_brax.reward import PlanRewardWrapper
+from boxstep_brax.sampler import sample_states, sampling_regions
+from eval.evaluate import validation_states
+from eval.rollout import DEFAULT_HORIZON, final_metrics
 
-from boxstep_brax.env import BoxStepEnv  # noqa: E402
-from boxstep_brax.errors import BoxstepError  # noqa: E402
-from boxstep_brax.loss import UNGUIDED  # noqa: E402
-from boxstep_brax.plan import load_plan  # noqa: E402
-from boxstep_brax.reward import PlanRewardWrapper  # noqa: E402
-from boxstep_brax.sampler import sample_states, sampling_regions  # noqa: E402
-from eval.evaluate import validation_states  # noqa: E402
-from eval.rollout import DEFAULT_HORIZON, final_metrics  # noqa: E402
-
-from bench_common import append_result, hardware  # noqa: E402
+from bench_common import append_result, hardware
 
 PAPER_GUIDED_ERROR = 0.0305  # Table 3, guided: the error the time to solve is measured to
 
@@ -89,11 +87,7 @@ def final_states_fn(plan, solver_iterations: int, make_policy, horizon: int):
   def rollout(params, x0):
     policy = make_policy(params, deterministic=True)
     key = jax.random.PRNGKey(0)  # unused by a deterministic policy
-
-    def body(_, state):
-      return env.step(state, policy(state.obs, key)[0])
-
-    return jax.lax.fori_loop(0, horizon, body, env.reset_to(x0)).obs
+    return run_policy(env, lambda obs: policy(obs, key)[0], env.reset_to(x0), horizon).obs
 
   return jax.jit(jax.vmap(rollout, in_axes=(None, 0)))
 

@@ -34,6 +34,12 @@ def _brax_fields(sys, data):
   return data.replace(q=data.qpos, qd=data.qvel, x=x, xd=xd)
 
 
+def run_policy(env, policy, state: State, steps: int) -> State:
+  """The env state after `steps` control steps of `policy` (observation -> action) from `state`: forward
+  only, nothing kept on the way (a `fori_loop`), for measures of where a rollout ends."""
+  return jax.lax.fori_loop(0, steps, lambda _, s: env.step(s, policy(s.obs)), state)
+
+
 class BoxStepEnv(PipelineEnv):
   """A finger (an actuated sphere) pushes a box from the floor onto a step, in the x-z plane."""
 

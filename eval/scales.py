@@ -18,7 +18,8 @@ evaluation settings. Seeds default to `seeds`; `--seeds K` replaces it.
          ~1500 epochs before its policy pivoted the box onto the step; see results/cpu-2026-12-15.
 - quick, cpu and paper choose the best checkpoint (the one `reproduce` evaluates) by the final error of a
          750-step validation rollout, the evaluation's own measure and horizon (TrainConfig
-         .validation_rollout_steps): 20 s more compile and ~1.2 s a validation of 16 states on 2 CPU cores.
+         .validation_rollout_steps): timed alone on 2 CPU cores, an 18.6 s compile, then 1.2-1.4 s a
+         validation of 16 states.
 - paper: GPU-sized: the batch and epochs of a real run, three seeds (Table 3's mean ± std over seeds).
 """
 

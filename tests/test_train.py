@@ -206,6 +206,22 @@ def test_interrupted_and_resumed_equals_uninterrupted(tiny_run, plan, tmp_path):
   assert "jit(_epoch_step)" not in compiled, compiled
 
 
+def test_a_checkpoint_cut_short_by_a_kill_is_dropped_on_resume(tiny_run, plan, tmp_path):
+  import shutil
+  out, config, params, _ = tiny_run
+  cut = tmp_path / "cut"
+  shutil.copytree(out, cut)
+  last = config.epochs - 1
+  # A kill mid-save (seen in tests/test_crash.py) left the step folder without Orbax's metadata.
+  (cut / "checkpoints" / "latest" / str(last) / "_CHECKPOINT_METADATA").unlink()
+  assert checkpoints.checkpoint_steps(cut)["latest"] == [1, 3]
+  _, resumed, _ = train(plan=plan, config=config, checkpoint_dir=cut, resume=True)
+  assert checkpoints.checkpoint_steps(cut)["latest"] == [1, 3, last]
+  for a, b in zip(jax.tree_util.tree_leaves(resumed["policy"]), jax.tree_util.tree_leaves(params["policy"])):
+    np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-6, atol=1e-9)
+  checkpoints.load_policy(cut, last)
+
+
 def test_a_spent_time_budget_ends_the_run_like_its_last_epoch(tiny_run, plan, tmp_path):
   _, config, _, _ = tiny_run
   budget = config.model_copy(update={"time_budget_s": 1e-6, "validation_every": 100})  # shares the compile

@@ -127,8 +127,15 @@ class RunDirectory:
 
   def restore_latest(self, template):
     """(state, epoch) of the latest checkpoint, or (template, -1) if the run died before its first one;
-    the metrics log is cut back to that epoch."""
-    step = self.latest.latest_step()
+    the metrics log is cut back to that epoch. A step folder that a kill cut short (no Orbax metadata, see
+    `checkpoint_steps`) is no checkpoint: it is removed, so that the replayed epoch saves there again."""
+    finished = set(checkpoint_steps(self.path)[LATEST])
+    unfinished = [s for s in self.latest.all_steps() if s not in finished]
+    for s in unfinished:
+      shutil.rmtree(self.path / "checkpoints" / LATEST / str(s))
+    if unfinished:
+      self.latest.reload()
+    step = max(finished, default=None)
     if step is None:
       state, epoch = template, -1
     else:

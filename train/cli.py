@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from boxstep_brax.paths import check_output_file
@@ -86,7 +87,7 @@ def run(args) -> int:
     print(f"stopped at epoch {metrics['last_epoch']} of {config.epochs}: time_budget_s={config.time_budget_s:g} "
           "spent (continue with --resume)")
   key = config.best_metric
-  vals = [(r[key], r["epoch"]) for r in history if key in r and r[key] == r[key]]  # NaN != NaN
+  vals = [(r[key], r["epoch"]) for r in history if key in r and math.isfinite(r[key])]
   if vals:
     best, at = min(vals)
     what = (f"validation final error {best:.4g} m after {config.validation_rollout_steps} steps"

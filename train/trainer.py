@@ -35,7 +35,7 @@ import optax
 from brax.training.acme import running_statistics, specs
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from boxstep_brax.env import STATE_SIZE, BoxStepEnv
+from boxstep_brax.env import STATE_SIZE, BoxStepEnv, run_policy
 from boxstep_brax.errors import BoxstepError
 from boxstep_brax.loss import GUIDED, UNGUIDED
 from boxstep_brax.plan import Plan
@@ -147,13 +147,9 @@ class Trainer:
     rolled out for `steps` control steps by the policy: Table 3's metric, forward only."""
     policy = self.policy_fn(state.params, state.normalizer)
     env = self.env.unwrapped
-    goal = jp.asarray(self.task.goal_pose[:2])
-
-    def final_box(x0):
-      final = jax.lax.fori_loop(0, steps, lambda _, s: env.step(s, policy(s.obs)), env.reset_to(x0))
-      return final.obs[:2]
-
-    error = jp.linalg.norm(jax.vmap(final_box)(self.validation_states) - goal, axis=1)
+    # BoxStepEnv's own goal_error metric: ‖box position − goal‖ after the last step.
+    error = jax.vmap(lambda x0: run_policy(env, policy, env.reset_to(x0), steps).metrics["goal_error"])(
+        self.validation_states)
     return jp.mean(error), jp.mean(error < self.task.goal_threshold)
 
   def draw_batch(self, key, state: TrainState):
