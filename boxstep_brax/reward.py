@@ -7,6 +7,10 @@ so index k is k control steps into the plan. The targets are `guidance.guidance_
 transit_speed)`: the plan's states with a finger transit round the box at each relocation (none with
 `transit_speed = 0`). Unguided, the target is the goal and the plan is not needed.
 
+With a `relocation_gate` > 0 (guided), the index does not advance past the last target before a relocation
+until the box is within the gate of that target's box pose: where the policy's pivot lags the plan, the
+finger target waits on the box instead of leaving it (see `next_info`).
+
 With `episode_transits` (guided, `transit_speed > 0`), an episode whose finger would have to pass through the
 box to reach its first target's contact starts with a transit of its own round the box
 (`guidance.episode_transit`): the box target holds the box where it started, the finger target travels at
@@ -26,13 +30,17 @@ training starts every episode through `reset_to` instead (Algorithm 2), which se
 
 from __future__ import annotations
 
+import math
+
 import jax
 import jax.numpy as jp
+import numpy as np
 from brax.envs.base import Env, State, Wrapper
 
 from boxstep_brax.errors import BoxstepError
 from boxstep_brax.guidance import episode_transit, guidance_targets, path_point
-from boxstep_brax.loss import GUIDED, UNGUIDED, LossWeights, loss_terms, nearest_plan_index, weighted_sum
+from boxstep_brax.loss import (GUIDED, UNGUIDED, LossWeights, box_pose_error_sq, loss_terms, nearest_plan_index,
+                               weighted_sum)
 from boxstep_brax.plan import Plan, check_plan_task
 
 PLAN_INDEX = "plan_index"
@@ -50,8 +58,13 @@ class PlanRewardWrapper(Wrapper):
   """Reward −L(x, x_d) with the target x_d following `plan` (guided) or fixed at the goal (unguided)."""
 
   def __init__(self, env: Env, plan: Plan | None = None, weights: LossWeights | None = None,
-               guided: bool = True, transit_speed: float = 0.0, episode_transits: bool = False):
+               guided: bool = True, transit_speed: float = 0.0, episode_transits: bool = False,
+               relocation_gate: float = 0.0):
     super().__init__(env)
+    if not (math.isfinite(relocation_gate) and relocation_gate >= 0):
+      raise BoxstepError(f"PlanRewardWrapper: relocation_gate must be a finite number >= 0, got {relocation_gate!r}")
+    if relocation_gate > 0 and not guided:
+      raise BoxstepError("PlanRewardWrapper: a relocation gate needs guided mode (unguided has no plan)")
     if episode_transits and not (guided and transit_speed > 0):
       raise BoxstepError("PlanRewardWrapper: episode transits need guided mode and a transit_speed > 0")
     task = getattr(env.unwrapped, "task", None)
@@ -65,8 +78,13 @@ class PlanRewardWrapper(Wrapper):
         raise BoxstepError("PlanRewardWrapper: guided mode needs w_oo > 0 or w_mm > 0 (the plan terms); "
                            "these weights would ignore the plan")
       check_plan_task(plan, task)
-      configs = jp.asarray(guidance_targets(plan, transit_speed)[0])
+      table, in_transit = guidance_targets(plan, transit_speed)
+      configs = jp.asarray(table)
+      # The last target before each relocation (before its transit, or before the jump): where the gate waits.
+      before = in_transit[1:] & ~in_transit[:-1] if transit_speed > 0 else np.asarray(plan.relocation[1:], bool)
+      gates = jp.asarray(np.append(before, False))
     else:
+      gates = jp.zeros(1, bool)
       if weights.w_mm > 0:
         raise BoxstepError("PlanRewardWrapper: unguided mode has no finger target; set w_mm = 0")
       # The goal as the only target; the finger part of it is never weighted (w_mm = 0).
@@ -77,6 +95,8 @@ class PlanRewardWrapper(Wrapper):
     self.weights = weights
     self.guided = guided
     self.plan_configs = configs  # (N, 6) target configurations (box pose, finger pose); N = 1 unguided
+    self.relocation_gate = float(relocation_gate)
+    self._gates = gates
     self._goal = jp.asarray(task.goal_pose)
 
   @property
@@ -101,7 +121,7 @@ class PlanRewardWrapper(Wrapper):
 
   def step(self, state: State, action: jax.Array) -> State:
     next_state = self.env.step(state, action)
-    info = dict(next_state.info, **self.next_info(state.info))
+    info = dict(next_state.info, **self.next_info(state.info, state_vector(next_state.pipeline_state)))
     terms = self._terms(next_state, info)
     metrics = dict(next_state.metrics, **self._metrics(terms))
     return next_state.replace(reward=-weighted_sum(terms, self.weights), metrics=metrics, info=info)
@@ -117,11 +137,18 @@ class PlanRewardWrapper(Wrapper):
     metrics = dict(state.metrics, **self._metrics(terms))
     return state.replace(reward=jp.zeros_like(state.reward), metrics=metrics, info=info)
 
-  def next_info(self, info) -> dict:
-    """The plan index and step count one control step on: the index holds during an episode's own transit
-    and then advances one a step, clamped at the last target."""
+  def next_info(self, info, x=None) -> dict:
+    """The plan index and step count one control step on, at state x: the index holds during an episode's
+    own transit and then advances one a step, clamped at the last target. With a relocation gate it also
+    holds at the last target before a relocation while x's box is farther from that target's box than the
+    gate (box_pose_error, the loss's own measure): the finger target does not leave a box that has not got
+    where the plan relocates (a pivot behind the plan's pace), nor does the box target run on meanwhile."""
     k = info[EPISODE_STEP] + 1
     index = jp.minimum(info[PLAN_INDEX] + 1, self.plan_length - 1)
+    if self.relocation_gate > 0:
+      here = info[PLAN_INDEX]
+      away = box_pose_error_sq(x[0:3], self.plan_configs[here, 0:3], self.weights.box_angle_scale)
+      index = jp.where(self._gates[here] & (away > self.relocation_gate ** 2), here, index)
     if self.episode_transits:
       index = jp.where(k > info[TRANSIT_STEPS], index, info[PLAN_INDEX])
     return {PLAN_INDEX: index, EPISODE_STEP: k}

@@ -221,3 +221,60 @@ def test_the_wrapper_steps_an_episode_through_its_transit(top_face_episode):
   assert float(mm0) == 0.0 and int(n) == steps  # the transit starts at the finger
   assert int(plan_index) == index and int(k) == 3 and np.isfinite(float(reward))
   assert float(mm3) > 0.0  # the target has moved on, the finger (no force) has not
+
+
+@pytest.mark.parametrize("speed", [0.0, SPEED])
+def test_the_relocation_gate_holds_the_target_until_the_box_is_where_the_plan_relocates(plan, speed):
+  from boxstep_brax.env import BoxStepEnv
+  from boxstep_brax.loss import GUIDED
+  from boxstep_brax.reward import EPISODE_STEP, PLAN_INDEX, PlanRewardWrapper
+
+  gated = PlanRewardWrapper(BoxStepEnv(T, solver_iterations=1), plan, GUIDED, transit_speed=speed,
+                            relocation_gate=0.05)
+  table, in_transit = guidance_targets(plan, speed)
+  # The gate is the last target before the relocation: its transit's first row, or the jump's new contact.
+  gate = int(np.argmax(in_transit)) - 1 if speed else int(np.argmax(plan.relocation)) - 1
+  assert not in_transit[gate] and np.allclose(table[gate + 1, 0:3], table[gate, 0:3])
+
+  def next_index(index, box):
+    x = np.concatenate([box, table[index, 3:6], np.zeros(6)])
+    with jax.enable_x64(True):
+      info = {PLAN_INDEX: np.int32(index), EPISODE_STEP: np.int32(0)}
+      return int(gated.next_info(info, x)[PLAN_INDEX])
+
+  at = table[gate, 0:3]
+  behind = at - [0.1, 0.0, 0.0]   # 0.1 m short of where the plan relocates: farther than the gate
+  assert next_index(gate, behind) == gate                           # waits
+  assert next_index(gate, at + [0.04, 0.0, 0.0]) == gate + 1        # within the gate: on
+  assert next_index(gate - 5, behind) == gate - 4                   # anywhere else the target advances
+  assert next_index(gate + 1, behind) == gate + 2
+  ungated = PlanRewardWrapper(BoxStepEnv(T, solver_iterations=1), plan, GUIDED, transit_speed=speed)
+  with jax.enable_x64(True):
+    info = {PLAN_INDEX: np.int32(gate), EPISODE_STEP: np.int32(0)}
+    assert int(ungated.next_info(info, np.concatenate([behind, np.zeros(9)]))[PLAN_INDEX]) == gate + 1
+
+
+def test_a_bad_relocation_gate_is_refused_in_one_line(plan):
+  from boxstep_brax.env import BoxStepEnv
+  from boxstep_brax.errors import BoxstepError
+  from boxstep_brax.loss import GUIDED
+  from boxstep_brax.reward import PlanRewardWrapper
+
+  for bad in (-0.1, float("nan"), float("inf")):
+    with pytest.raises(BoxstepError, match="relocation_gate"):
+      PlanRewardWrapper(BoxStepEnv(T, solver_iterations=1), plan, GUIDED, transit_speed=SPEED, relocation_gate=bad)
+
+
+def test_the_trainer_env_takes_the_gate_from_the_config_in_guided_mode_only(plan):
+  from train.config import TrainConfig
+  from train.trainer import make_env
+
+  guided = TrainConfig.create(overrides=["relocation_gate=0.05", "relocation_transit_speed=0.5",
+                                         "solver_iterations=1"])
+  unguided = TrainConfig.create(overrides=["mode=unguided", "relocation_gate=0.05", "solver_iterations=1"])
+  with jax.enable_x64(True):
+    assert make_env(plan, guided).relocation_gate == 0.05
+    assert make_env(plan, unguided).relocation_gate == 0.0
+  # A run saved before the setting existed reads as no gate (what it trained with).
+  old = TrainConfig.saved({k: v for k, v in guided.model_dump().items() if k != "relocation_gate"})
+  assert old.relocation_gate == 0.0

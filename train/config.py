@@ -26,7 +26,7 @@ RUN_ONLY_FIELDS = frozenset({"epochs", "checkpoint_every", "keep_checkpoints", "
 # Settings added after runs had been saved, and what those runs did (they tracked the plan's relocations as
 # instant jumps): a default that changes later must not change what an old run reads as.
 SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0, "episode_transits": False,
-                                      "validation_rollout_steps": 0}
+                                      "validation_rollout_steps": 0, "relocation_gate": 0.0}
 
 
 class TrainConfig(pydantic.BaseModel):
@@ -66,6 +66,14 @@ class TrainConfig(pydantic.BaseModel):
   # (warm-started, CPU; results/cpu-2026-12-15, last section) 7 of 16 episodes got the finger behind the box
   # at one checkpoint and none 1430 epochs later; none reached the goal.
   episode_transits: bool = False
+  # > 0: the guided target waits at the last plan state before each relocation until the box is within this
+  # distance of the plan's box there (reward.PlanRewardWrapper.next_info); 0 (the paper's reading): the target
+  # advances one plan state a control step regardless. Why: a probe of the loss at a relocating policy's own
+  # DAgger states (bench/probes/loss_preference.py) found its loss above a non-relocating policy's on the
+  # tilted (pivoting) states alone, where a pivot behind the plan's pace meets a finger target that has left.
+  # Off by default: warm-started from that policy, 1842 epochs with a gate of 0.05 ended no better than
+  # without (1.433 against 1.424 m; results/cpu-2026-12-15, "Why the relocation is unlearnt").
+  relocation_gate: float = pydantic.Field(0.0, ge=0.0, allow_inf_nan=False)
   # Physics. float64 by default: in float32, MJX's gradients through a box landing on the floor with a
   # sideways velocity (as Algorithm 1's lifted samples do) come out NaN; in float64 they are finite.
   solver_iterations: int = pydantic.Field(6, ge=1)
@@ -157,13 +165,13 @@ class TrainConfig(pydantic.BaseModel):
   def epoch_settings(self) -> dict[str, Any]:
     """The settings an epoch computes from: trainers that agree on these share compiled functions. Left
     out: RUN_ONLY_FIELDS (but a cosine schedule decays over `epochs`, so it stays), the validation rollout's
-    length (its own compiled function) and, in unguided mode, `guided_w_og`, `relocation_transit_speed` and
-    `episode_transits`, which only the guided loss reads."""
+    length (its own compiled function) and, in unguided mode, `guided_w_og`, `relocation_transit_speed`,
+    `episode_transits` and `relocation_gate`, which only the guided loss reads."""
     skip = set(RUN_ONLY_FIELDS) | {"validation_rollout_steps"}
     if self.lr_schedule == "cosine":
       skip.discard("epochs")
     if self.mode == "unguided":
-      skip.update({"guided_w_og", "relocation_transit_speed", "episode_transits"})
+      skip.update({"guided_w_og", "relocation_transit_speed", "episode_transits", "relocation_gate"})
     return {k: v for k, v in self.model_dump().items() if k not in skip}
 
   def to_json(self) -> str:

@@ -66,7 +66,8 @@ def make_env(plan: Plan, config: TrainConfig) -> PlanRewardWrapper:
   env = BoxStepEnv(plan.task, solver_iterations=config.solver_iterations, float64=config.float64)
   return PlanRewardWrapper(env, plan, loss_weights(config), guided=config.mode == "guided",
                            transit_speed=config.relocation_transit_speed,
-                           episode_transits=config.episode_transits and config.mode == "guided")
+                           episode_transits=config.episode_transits and config.mode == "guided",
+                           relocation_gate=config.relocation_gate if config.mode == "guided" else 0.0)
 
 
 def make_optimizer(config: TrainConfig) -> optax.GradientTransformation:
