@@ -5,13 +5,15 @@
 # Here, first: ../shared/tools/device-wheels.sh pydantic==2.14.4 pydantic-core==2.50.5 annotated-types==0.8.0 \
 #   typing-inspection==0.4.5 qpsolvers==4.13.0 clarabel==0.11.1
 # Then a device call carrying .whl and .gpu_carry (made by unpacking the last call's files, see below):
-#   [TRAIN_TIMEOUT_S=480] [PLAN_SEED=S] [ENV_BENCH_S=SECONDS] bash bench/gpu_train.sh MODE NAME TIME_BUDGET_S EPISODES [KEY=VALUE ...]
+#   [TRAIN_TIMEOUT_S=480] [PLAN_SEED=S | PLAN=FILE] [INIT_FROM=RUN] [ENV_BENCH_S=SECONDS] \
+#   bash bench/gpu_train.sh MODE NAME TIME_BUDGET_S EPISODES [KEY=VALUE ...]
 # It trains `boxstep train --mode MODE --out runs/NAME` at the paper scale's settings plus the KEY=VALUE
 # overrides, for TIME_BUDGET_S seconds (compilation included), then `boxstep eval` on EPISODES G1 states.
 # $OUT receives (at most 8 files come back): gpu.txt, train.log, eval_best.json, eval_latest.json,
 # NAME.tgz (the run directory) and jax_cache.tgz (the persistent compilation cache). Put the last two into
 # .gpu_carry/ (ignored by git) and the next call with the same NAME resumes the run and skips the compiles
-# its cache holds (same card kind and jax version only).
+# its cache holds (same card kind and jax version only). PLAN (a carried plan file) replaces planning;
+# INIT_FROM (a carried run directory) starts a new run from that run's best policy (`boxstep train --init-from`).
 # Status: run end to end (and resumed) on CPU with tiny overrides, 2026-12-15; not yet on a device.
 set -o pipefail
 mode=$1 name=$2 budget=$3 episodes=$4
@@ -23,7 +25,10 @@ mkdir -p runs /tmp/jax_cache
 resume=()
 if [ -f ".gpu_carry/$name.tgz" ]; then
   tar xzf ".gpu_carry/$name.tgz" -C runs && resume=(--resume)
+elif [ -n "$INIT_FROM" ]; then
+  resume=(--init-from "$INIT_FROM")
 fi
+plan=${PLAN:-plans/box_step.npz}
 # The paper scale's training settings, as eval/scales.py holds them, then the overrides: checkpoints more
 # often than the paper scale's every 100 epochs, as one call trains a few hundred.
 python3 -c "import json; from eval.scales import get_scale; print(json.dumps(get_scale('paper')['train']))" \
@@ -34,8 +39,8 @@ plan_seed=${PLAN_SEED:-$scale_seed}
 sets=(--config /tmp/paper_train.json --set checkpoint_every=25 --set "time_budget_s=$budget")
 for kv in "$@"; do sets+=(--set "$kv"); done
 start=$(date +%s)
-[ -f plans/box_step.npz ] || python3 -m boxstep.cli plan --seed "$plan_seed" --tries "$plan_tries" --out plans/box_step.npz | tail -2
-timeout -s INT "${TRAIN_TIMEOUT_S:-480}" python3 -m boxstep.cli train --mode "$mode" --plan plans/box_step.npz --out "runs/$name" --no-progress \
+[ -f "$plan" ] || python3 -m boxstep.cli plan --seed "$plan_seed" --tries "$plan_tries" --out "$plan" | tail -2
+timeout -s INT "${TRAIN_TIMEOUT_S:-480}" python3 -m boxstep.cli train --mode "$mode" --plan "$plan" --out "runs/$name" --no-progress \
   "${sets[@]}" "${resume[@]}" 2>&1 | grep -v -i -E "warn|warp" | tee "$OUT/train.log"
 echo "train rc ${PIPESTATUS[0]}, $(( $(date +%s) - start )) s" | tee -a "$OUT/train.log"
 for ck in best latest; do

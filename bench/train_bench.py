@@ -8,7 +8,13 @@ Side by side in one run, same batch |B|, horizon N, policy, solver iterations an
 env-steps/s counts |B|·N control steps per epoch (each = task.control_substeps simulator steps). The ratio
 epoch/baseline is the efficiency of everything the trainer adds to differentiable simulation.
 
-  python bench/train_bench.py [--batch 64 256] [--horizon 32] [--epochs 6] [--float32]
+An epoch is a DAgger epoch (probability ε) or a sampled one, and the two cost differently (a DAgger batch
+first rolls the policy out for |B|/R·stride steps): the epochs are timed one by one after the first (the
+compile), each kind's median is reported, and the epoch time is their ε-weighted mean, what a long run
+averages. `--epochs` must leave at least one of each kind (the kinds follow from the trainer's seed).
+
+  python bench/train_bench.py [--batch 64 256] [--horizon 32] [--epochs 12] [--dagger-rollouts 1 32]
+                              [--dagger-stride 1] [--float32]
 """
 
 from __future__ import annotations
@@ -39,22 +45,31 @@ def timed(fn, repeats):
   return first, best
 
 
-def bench_one(plan, batch, horizon, repeats, float64):
+def bench_one(plan, batch, horizon, repeats, float64, epochs=12, rollouts=1, stride=1):
   from boxstep_brax.sampler import sample_states
   from train import networks
   from train.config import TrainConfig
   from train.trainer import Trainer
 
-  config = TrainConfig(batch_size=batch, horizon=horizon, validation_size=min(batch, 32), float64=float64)
+  config = TrainConfig(batch_size=batch, horizon=horizon, validation_size=min(batch, 32), float64=float64,
+                       dagger_rollouts=rollouts, dagger_stride=stride)
   trainer = Trainer(plan, config)
   state = trainer.init_state()
-  epoch = [0]
-
-  def run_epoch():
-    nonlocal state
-    state, m = trainer.epoch_step(state, epoch[0])
-    epoch[0] += 1
+  times = {True: [], False: []}
+  t0 = time.perf_counter()
+  for epoch in range(epochs + 1):
+    state, m = trainer.epoch_step(state, epoch)
     jax.block_until_ready(m["loss"])
+    t1 = time.perf_counter()
+    if epoch == 0:
+      epoch_first = t1 - t0
+    else:
+      times[bool(m["dagger"])].append(t1 - t0)
+    t0 = t1
+  if not times[True] or not times[False]:
+    raise SystemExit(f"--epochs {epochs}: the timed epochs were all of one kind; time more epochs")
+  dagger_t, sampled_t = float(np.median(times[True])), float(np.median(times[False]))
+  epoch_t = config.dagger_prob * dagger_t + (1 - config.dagger_prob) * sampled_t
 
   env = trainer.env.unwrapped
   states = sample_states(jax.random.PRNGKey(1), trainer.regions, plan.task, "G1", batch)
@@ -74,11 +89,12 @@ def bench_one(plan, batch, horizon, repeats, float64):
   def run_bare():
     jax.block_until_ready(bare_grad(params))
 
-  epoch_first, epoch_t = timed(run_epoch, repeats)
   bare_first, bare_t = timed(run_bare, repeats)
   steps = batch * horizon
   return {
-      "batch": batch, "horizon": horizon, "float64": float64,
+      "batch": batch, "horizon": horizon, "float64": float64, "dagger_rollouts": rollouts, "dagger_stride": stride,
+      "dagger_epoch_s": round(dagger_t, 4), "sampled_epoch_s": round(sampled_t, 4),
+      "epochs_timed": {"dagger": len(times[True]), "sampled": len(times[False])},
       "epoch_env_steps_per_s": round(steps / epoch_t), "bare_grad_env_steps_per_s": round(steps / bare_t),
       "ratio": round(bare_t / epoch_t, 3), "epoch_s": round(epoch_t, 4), "bare_s": round(bare_t, 4),
       "epoch_first_call_s": round(epoch_first, 1), "bare_first_call_s": round(bare_first, 1),
@@ -89,7 +105,11 @@ def main():
   ap = argparse.ArgumentParser()
   ap.add_argument("--batch", type=int, nargs="+", default=[64])
   ap.add_argument("--horizon", type=int, default=32)
-  ap.add_argument("--repeats", type=int, default=5)
+  ap.add_argument("--repeats", type=int, default=5, help="timed calls of the bare gradient (best of)")
+  ap.add_argument("--epochs", type=int, default=12, help="timed epochs after the first (each kind's median)")
+  ap.add_argument("--dagger-rollouts", type=int, nargs="+", default=[1],
+                  help="R: a DAgger batch is R rollouts side by side (1: the paper's one rollout)")
+  ap.add_argument("--dagger-stride", type=int, default=1)
   ap.add_argument("--float32", action="store_true", help="float32 (default: float64, the trainer's default)")
   ap.add_argument("--plan", help="plan file (default: plan seed 0 now)")
   ap.add_argument("--no-record", action="store_true")
@@ -106,9 +126,12 @@ def main():
   print(f"hardware: {hardware()}")
   rows = []
   for b in args.batch:
-    row = bench_one(plan, b, args.horizon, args.repeats, float64)
-    print(row, flush=True)
-    rows.append(row)
+    for r in args.dagger_rollouts:
+      if b % r:
+        raise SystemExit(f"--dagger-rollouts {r} must divide --batch {b}")
+      row = bench_one(plan, b, args.horizon, args.repeats, float64, args.epochs, r, args.dagger_stride)
+      print(row, flush=True)
+      rows.append(row)
   if not args.no_record:
     append_result("bench/train_bench.py " + " ".join(sys.argv[1:]), {"runs": rows})
 
