@@ -31,6 +31,14 @@ def test_tiny_run_from_the_command_line(capsys, plan_file, tmp_path):
   assert rc == 0, cap.err
   assert "best validation loss" in cap.out and str(out / "checkpoints") in cap.out
   assert json.loads((out / "config.json").read_text())["batch_size"] == 4
+  # Resumed, the summary's best is the whole run's (the first call's epochs included), as best/ holds it.
+  rc, cap = run(capsys, "train", "--mode", "guided", "--plan", plan_file, "--out", str(out), "--no-progress",
+                *TINY, "--set", "epochs=7", "--resume")
+  assert rc == 0, cap.err
+  rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+  best, at = min((r["validation_loss"], r["epoch"]) for r in rows if "validation_loss" in r)
+  assert {r["epoch"] for r in rows} == set(range(7))
+  assert f"best validation loss {best:.4g} at epoch {at} (of the run's epochs 0-6)" in cap.out
 
 
 @pytest.mark.parametrize("extra,match", [
