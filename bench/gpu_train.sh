@@ -14,7 +14,8 @@
 # .gpu_carry/ (ignored by git) and the next call with the same NAME resumes the run and skips the compiles
 # its cache holds (same card kind and jax version only). PLAN (a carried plan file) replaces planning;
 # INIT_FROM (a carried run directory) starts a new run from that run's best policy (`boxstep train --init-from`).
-# Status: run end to end (and resumed) on CPU with tiny overrides, 2026-12-15; not yet on a device.
+# Status: run end to end (and resumed) on CPU with tiny overrides, and once on an H100 (2026-12-15,
+# results/gpu-h100-2026-12-15/episode_transits_from_scratch); PLAN and INIT_FROM not yet run on a device.
 set -o pipefail
 mode=$1 name=$2 budget=$3 episodes=$4
 shift 4

@@ -501,3 +501,23 @@ def test_no_compiles_after_the_first_epoch(tiny_run, plan, tmp_path):
   kinds = {r["dagger"] for r in metrics["history"]}
   assert kinds == {True, False}  # both batch kinds ran
   assert per_epoch[1:] == [per_epoch[0]] * (len(per_epoch) - 1), records[per_epoch[0]:]
+
+
+def test_a_learning_rate_warmup_ramps_adam_steps_up_from_zero():
+  from train.trainer import make_optimizer
+
+  def steps(config, n=7):
+    opt = make_optimizer(config)
+    params = {"w": jp.ones(2)}
+    state, out = opt.init(params), []
+    for _ in range(n):
+      # A tiny gradient: plain Adam still moves by the full learning rate from its first step.
+      updates, state = opt.update({"w": jp.array([1e-4, -1e-4])}, state, params)
+      out.append(float(jp.abs(updates["w"][0])))
+    return np.array(out)
+
+  lr = 1e-3
+  np.testing.assert_allclose(steps(TrainConfig(learning_rate=lr)), lr, rtol=1e-3)
+  ramp = steps(TrainConfig(learning_rate=lr, lr_warmup_epochs=4))
+  np.testing.assert_allclose(ramp, [0, lr / 4, lr / 2, 3 * lr / 4, lr, lr, lr], rtol=1e-3, atol=1e-12)
+  assert "lr_warmup_epochs" in TrainConfig().epoch_settings()  # a resume may not change it

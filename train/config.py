@@ -26,7 +26,8 @@ RUN_ONLY_FIELDS = frozenset({"epochs", "checkpoint_every", "keep_checkpoints", "
 # Settings added after runs had been saved, and what those runs did (they tracked the plan's relocations as
 # instant jumps): a default that changes later must not change what an old run reads as.
 SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0, "episode_transits": False,
-                                      "validation_rollout_steps": 0, "relocation_gate": 0.0}
+                                      "validation_rollout_steps": 0, "relocation_gate": 0.0,
+                                      "lr_warmup_epochs": 0}
 
 
 class TrainConfig(pydantic.BaseModel):
@@ -49,6 +50,11 @@ class TrainConfig(pydantic.BaseModel):
   top_contact_prob: float = pydantic.Field(0.5, ge=0.0, le=1.0)
   learning_rate: float = pydantic.Field(1e-3, gt=0.0)
   lr_schedule: Literal["constant", "cosine"] = "constant"
+  # > 0: the learning rate ramps linearly from 0 over this many epochs first (then the schedule above,
+  # from its start). For warm starts (`--init-from`), whose fresh Adam would otherwise jolt the policy:
+  # measured from a relocating checkpoint, 200 epochs of warmup kept it near its start for ~50 epochs instead of
+  # ~0 (results/cpu-2026-12-15, "Why the relocation is unlearnt").
+  lr_warmup_epochs: int = pydantic.Field(0, ge=0)
   grad_clip: float = pydantic.Field(1.0, gt=0.0)
   # Table 2's MLP: random weights and biases, then multiplied by this (paper 5.1).
   init_scale: float = pydantic.Field(1.0, gt=0.0)

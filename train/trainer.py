@@ -74,7 +74,12 @@ def make_optimizer(config: TrainConfig) -> optax.GradientTransformation:
   if config.lr_schedule == "cosine":
     lr = optax.cosine_decay_schedule(config.learning_rate, config.epochs)
   else:
-    lr = config.learning_rate
+    lr = optax.constant_schedule(config.learning_rate)
+  if config.lr_warmup_epochs:
+    # Adam's first steps move every parameter by about the learning rate whatever the gradient's size (its
+    # moment estimates are one sample old); a linear ramp keeps a warm-started policy where it was meanwhile.
+    lr = optax.join_schedules([optax.linear_schedule(0.0, config.learning_rate, config.lr_warmup_epochs), lr],
+                              [config.lr_warmup_epochs])
   return optax.chain(optax.clip_by_global_norm(config.grad_clip), optax.adam(lr))
 
 
