@@ -41,7 +41,8 @@ class TrainConfig(pydantic.BaseModel):
   # ε: the probability of a DAgger epoch (paper: 62.5 %).
   dagger_prob: float = pydantic.Field(0.625, ge=0.0, le=1.0)
   # A DAgger batch: `dagger_rollouts` rollouts of |B|/rollouts·stride steps, every `dagger_stride`-th state
-  # kept (both 1 in the paper; see train/reset.py for when to change them).
+  # kept (both 1 in the paper; see train/reset.py for when to change them). On a GPU the paper's one rollout is
+  # most of an epoch (an H100 at |B| = 1024, N = 32: 2.9 s against 0.6 s with 32 rollouts; bench/RESULTS.md).
   dagger_stride: int = pydantic.Field(1, ge=1)
   dagger_rollouts: int = pydantic.Field(1, ge=1)
   # Algorithm 1 on the step: the finger above the top face with this probability, else behind the rear face
