@@ -84,7 +84,7 @@ class PlanRewardWrapper(Wrapper):
       before = in_transit[1:] & ~in_transit[:-1] if transit_speed > 0 else np.asarray(plan.relocation[1:], bool)
       gates = jp.asarray(np.append(before, False))
     else:
-      gates = jp.zeros(1, bool)
+      gates = None  # no plan, no relocations (a gate is refused above)
       if weights.w_mm > 0:
         raise BoxstepError("PlanRewardWrapper: unguided mode has no finger target; set w_mm = 0")
       # The goal as the only target; the finger part of it is never weighted (w_mm = 0).
@@ -137,7 +137,7 @@ class PlanRewardWrapper(Wrapper):
     metrics = dict(state.metrics, **self._metrics(terms))
     return state.replace(reward=jp.zeros_like(state.reward), metrics=metrics, info=info)
 
-  def next_info(self, info, x=None) -> dict:
+  def next_info(self, info, x) -> dict:
     """The plan index and step count one control step on, at state x: the index holds during an episode's
     own transit and then advances one a step, clamped at the last target. With a relocation gate it also
     holds at the last target before a relocation while x's box is farther from that target's box than the

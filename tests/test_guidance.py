@@ -158,7 +158,7 @@ def top_face_episode(plan):
     info = {PLAN_INDEX: index, EPISODE_STEP: np.int32(0), TRANSIT: transit, TRANSIT_STEPS: steps}
     infos, targets = [info], [np.asarray(wrapper.current_target(info))]
     for _ in range(int(steps) + 3):
-      info = dict(info, **wrapper.next_info(info))
+      info = dict(info, **wrapper.next_info(info, x0))
       infos.append(info)
       targets.append(np.asarray(wrapper.current_target(info)))
   return wrapper, x0, int(index), int(steps), infos, np.stack(targets)

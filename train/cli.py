@@ -4,8 +4,6 @@
 from __future__ import annotations
 
 import argparse
-import json
-import math
 from pathlib import Path
 
 from boxstep_brax.paths import check_output_file
@@ -86,16 +84,8 @@ def run(args) -> int:
   if metrics["stopped_by"] == "time_budget":
     print(f"stopped at epoch {metrics['last_epoch']} of {config.epochs}: time_budget_s={config.time_budget_s:g} "
           "spent (continue with --resume)")
-  key = config.best_metric
-  # The whole run's log (a resumed run's history holds this call's epochs only); the trainer has just
-  # written it, so it is read back as it stands.
-  try:
-    rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines() if line.strip()]
-  except (OSError, json.JSONDecodeError):
-    rows = metrics["history"]
-  vals = [(r[key], r["epoch"]) for r in rows if key in r and math.isfinite(r[key])]
-  if vals:
-    best, at = min(vals)
+  if metrics["best_epoch"] is not None:  # the run's best checkpoint, earlier calls of a resumed run included
+    best, at = metrics["best"], metrics["best_epoch"]
     what = (f"validation final error {best:.4g} m after {config.validation_rollout_steps} steps"
             if config.validation_rollout_steps else f"validation loss {best:.4g}")
     print(f"best {what} at epoch {at} (of the run's epochs 0-{metrics['last_epoch']})")

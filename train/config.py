@@ -53,8 +53,8 @@ class TrainConfig(pydantic.BaseModel):
   lr_schedule: Literal["constant", "cosine"] = "constant"
   # > 0: the learning rate ramps linearly from 0 over this many epochs first (then the schedule above,
   # from its start). For warm starts (`--init-from`), whose fresh Adam would otherwise jolt the policy:
-  # measured from a relocating checkpoint, 200 epochs of warmup kept it near its start for ~50 epochs instead of
-  # ~0 (results/cpu-2026-12-15, "Why the relocation is unlearnt").
+  # measured from a relocating checkpoint, 200 epochs of warmup kept it near its start for ~50 epochs, against
+  # under 10 without (results/cpu-2026-12-15, "Why the relocation is unlearnt").
   lr_warmup_epochs: int = pydantic.Field(0, ge=0)
   grad_clip: float = pydantic.Field(1.0, gt=0.0)
   # Table 2's MLP: random weights and biases, then multiplied by this (paper 5.1).

@@ -341,6 +341,7 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_f
 
   history: list[dict] = []
   best = run.best_value() if run is not None else float("inf")
+  best_epoch = run.best.best_step() if run is not None else None
   t_start = time.perf_counter()
   last_epoch = start_epoch - 1
   skipped_total = 0
@@ -371,7 +372,7 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_f
       if run is not None:
         run.log(row)
         if validate and row[config.best_metric] < best:  # a NaN is never the best
-          best = row[config.best_metric]
+          best, best_epoch = row[config.best_metric], epoch
           run.save_best(epoch, state, best)
         if (epoch + 1) % config.checkpoint_every == 0 or final:
           run.save_latest(epoch, state)
@@ -397,4 +398,6 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_f
       run.close()
   params = {"policy": state.params, "normalizer": state.normalizer if config.normalize_observations else None}
   make = lambda p: networks.make_policy(p["policy"], p["normalizer"])  # noqa: E731
-  return make, params, {"history": history, "last_epoch": last_epoch, "stopped_by": stopped_by}
+  # best_epoch/best: the run's best checkpoint (earlier calls of a resumed run included); None/inf without one.
+  return make, params, {"history": history, "last_epoch": last_epoch, "stopped_by": stopped_by,
+                        "best_epoch": best_epoch, "best": best}
