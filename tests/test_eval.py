@@ -155,3 +155,21 @@ def test_eval_refuses_a_checkpoint_of_another_network(run_dir, plan, tmp_path, c
   run.close()
   assert main(["eval", "--run", str(other), "--checkpoint", "latest"]) == 2
   one_line_error(capsys, "another network")
+
+
+def test_a_wider_network_is_restored_from_its_config(plan, tmp_path):
+  """hidden_sizes (a deviation from Table 2) travels in config.json: the checkpoint alone rebuilds the policy."""
+  from train import networks
+  from train.checkpoints import RunDirectory, load_policy
+  from train.config import TrainConfig
+  config = TrainConfig.create(hidden_sizes=[24, 6])
+  params = networks.init_policy_params(jax.random.PRNGKey(3), 2.0, config.hidden_sizes)
+  assert networks.parameter_count(params) == 12 * 24 + 24 + 24 * 6 + 6 + 6 * 3 + 3
+  run = RunDirectory(tmp_path / "wide", config, plan)
+  run.save_latest(0, {"params": params})
+  run.close()
+  restored, _, saved, _, _ = load_policy(tmp_path / "wide", "latest")
+  assert saved.hidden_sizes == (24, 6) and networks.hidden_sizes_of(restored) == (24, 6)
+  obs = jax.random.normal(jax.random.PRNGKey(4), (5, 12))
+  expected = networks.PolicyMLP(hidden_sizes=(24, 6)).apply(params, obs)
+  np.testing.assert_allclose(networks.apply_policy(restored, obs), expected, rtol=1e-6)

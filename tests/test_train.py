@@ -362,6 +362,17 @@ def test_policy_has_table2_size():
                              2.0 * np.asarray(small["params"]["output"]["bias"]))
 
 
+def test_hidden_sizes_set_the_trainers_network_and_old_runs_read_as_table2(plan):
+  with jax.enable_x64(True):
+    state = Trainer(plan, TrainConfig(**dict(TINY, hidden_sizes=(24, 6)))).init_state()
+  assert networks.hidden_sizes_of(state.params) == (24, 6)
+  assert networks.parameter_count(state.params) == 12 * 24 + 24 + 24 * 6 + 6 + 6 * 3 + 3
+  saved = json.loads(TrainConfig(**TINY).to_json())
+  assert saved["hidden_sizes"] == [32, 16, 8]
+  del saved["hidden_sizes"]  # a run from before the setting existed
+  assert TrainConfig.saved(saved).hidden_sizes == networks.HIDDEN_SIZES
+
+
 @pytest.mark.parametrize("overrides,match", [
     (["dagger_prob=1.5"], "dagger_prob"), (["batch_size=0"], "batch_size"), (["colour=red"], "unknown"),
     (["horizon=abc"], "horizon"), (["mode"], "key=value"),

@@ -48,6 +48,8 @@ def test_tiny_run_from_the_command_line(capsys, plan_file, tmp_path):
     (["--set", "relocation_transit_speed=-0.5"], "relocation_transit_speed"),
     (["--set", "relocation_transit_speed=.inf"], "relocation_transit_speed"),
     (["--config", "/nonexistent/config.yaml"], "no such config file"),
+    (["--set", "hidden_sizes=[]"], "hidden_sizes"),
+    (["--set", "hidden_sizes=[16,0]"], "hidden_sizes"),
 ])
 def test_bad_config_gives_one_line(capsys, plan_file, tmp_path, extra, match):
   rc, cap = run(capsys, "train", "--plan", plan_file, "--out", str(tmp_path / "r"), *extra)
@@ -88,4 +90,22 @@ def test_warm_start_flags_are_checked_before_anything_runs(capsys, plan_file, tm
   rc, cap = run(capsys, "train", "--plan", plan_file, "--out", str(tmp_path / "r"), "--init-from",
                 str(tmp_path / "none"))
   assert rc == 2 and "not a run directory" in cap.err and len(cap.err.strip().splitlines()) == 1
+  assert not (tmp_path / "r").exists()
+
+
+def test_warm_start_from_another_network_is_refused_before_anything_runs(capsys, plan_file, tmp_path):
+  import jax
+
+  from boxstep_brax import load_plan
+  from train import networks
+  from train.checkpoints import RunDirectory
+  from train.config import TrainConfig
+  source = tmp_path / "table2"
+  run_dir = RunDirectory(source, TrainConfig.create(), load_plan(plan_file))
+  run_dir.save_latest(0, {"params": networks.init_policy_params(jax.random.PRNGKey(0))})
+  run_dir.close()
+  rc, cap = run(capsys, "train", "--plan", plan_file, "--out", str(tmp_path / "r"), "--init-from", str(source),
+                "--init-checkpoint", "latest", "--set", "hidden_sizes=[64,64]")
+  assert rc == 2 and len(cap.err.strip().splitlines()) == 1
+  assert "hidden layers [32, 16, 8]" in cap.err and "hidden_sizes=[64, 64]" in cap.err
   assert not (tmp_path / "r").exists()

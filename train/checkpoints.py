@@ -244,10 +244,11 @@ def load_policy(run_dir: str | os.PathLike, which: str | int = "best"):
   except Exception as e:  # orbax raises many kinds for unreadable checkpoints
     raise BoxstepError(f"{run_dir}: checkpoint {kind}/{step} cannot be read ({type(e).__name__})") from None
   params = jax.tree_util.tree_map(np.asarray, tree["state"]["params"])
-  template = networks.init_policy_params(jax.random.PRNGKey(0))
+  template = networks.init_policy_params(jax.random.PRNGKey(0), hidden_sizes=config.hidden_sizes)
   if jax.tree_util.tree_structure(params) != jax.tree_util.tree_structure(template) or any(
       a.shape != b.shape for a, b in zip(jax.tree_util.tree_leaves(params), jax.tree_util.tree_leaves(template))):
-    raise BoxstepError(f"{run_dir}: checkpoint {kind}/{step} holds another network than Table 2's policy")
+    raise BoxstepError(f"{run_dir}: checkpoint {kind}/{step} holds another network than its config's policy "
+                       f"(hidden sizes {list(config.hidden_sizes)})")
   normalizer = None
   if config.normalize_observations:
     from brax.training.acme import running_statistics

@@ -36,10 +36,11 @@ def run(args) -> int:
   if args.init_checkpoint != "best" and not args.init_from:
     raise BoxstepError("--init-checkpoint needs --init-from")
   fields = {"mode": args.mode} if args.mode else {}
-  if args.init_from:
-    from train.checkpoints import find_checkpoint
-    find_checkpoint(args.init_from, args.init_checkpoint)  # a bad source: one line before anything runs
   config = TrainConfig.create(args.config, args.set, **fields)
+  if args.init_from:
+    from train.trainer import check_init_source
+    # A bad source, or one whose policy this config cannot take: one line before anything runs.
+    check_init_source(config, args.init_from, args.init_checkpoint)
   plan = load_plan(args.plan)
   check_plan_task(plan, DEFAULT_TASK, where=args.plan)
   out = Path(args.out)

@@ -27,7 +27,7 @@ RUN_ONLY_FIELDS = frozenset({"epochs", "checkpoint_every", "keep_checkpoints", "
 # instant jumps): a default that changes later must not change what an old run reads as.
 SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0, "episode_transits": False,
                                       "validation_rollout_steps": 0, "relocation_gate": 0.0,
-                                      "lr_warmup_epochs": 0}
+                                      "lr_warmup_epochs": 0, "hidden_sizes": (32, 16, 8)}
 
 
 class TrainConfig(pydantic.BaseModel):
@@ -59,6 +59,10 @@ class TrainConfig(pydantic.BaseModel):
   grad_clip: float = pydantic.Field(1.0, gt=0.0)
   # Table 2's MLP: random weights and biases, then multiplied by this (paper 5.1).
   init_scale: float = pydantic.Field(1.0, gt=0.0)
+  # The MLP's hidden layer widths: Table 2's (32, 16, 8) by default. Others are a deviation from the paper,
+  # there to test whether 1107 parameters are what keeps a policy from holding the pivot and the relocation
+  # at once (results/cpu-2026-12-15, "Why the relocation is unlearnt").
+  hidden_sizes: tuple[pydantic.PositiveInt, ...] = pydantic.Field((32, 16, 8), min_length=1, max_length=8)
   normalize_observations: bool = False
   # Eq. (1): the guided preset's goal weight (the paper lists none: 0; see loss.GUIDED_W_OG).
   guided_w_og: float = pydantic.Field(0.0, ge=0.0)

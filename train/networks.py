@@ -1,7 +1,9 @@
 """The policy of Table 2: a deterministic MLP 12 → 32 → 16 → 8 → 3, ELU, linear output, 1107 parameters.
 
 Weights and biases are initialised randomly and then multiplied by a user-set scale (paper, 5.1: the
-network must start out able to output forces large enough to move the box).
+network must start out able to output forces large enough to move the box). Other hidden sizes
+(`TrainConfig.hidden_sizes`) are a deviation from Table 2, for testing whether its capacity limits what is
+learnt; the sizes are read back from the parameters' shapes, so a policy is applied from its parameters alone.
 """
 
 from __future__ import annotations
@@ -36,16 +38,23 @@ def parameter_count(params) -> int:
   return sum(int(p.size) for p in jax.tree_util.tree_leaves(params))
 
 
-def init_policy_params(key, init_scale: float = 1.0):
-  params = PolicyMLP().init(key, jp.zeros(STATE_SIZE))
+def init_policy_params(key, init_scale: float = 1.0, hidden_sizes: tuple[int, ...] = HIDDEN_SIZES):
+  params = PolicyMLP(hidden_sizes=tuple(hidden_sizes)).init(key, jp.zeros(STATE_SIZE))
   params = jax.tree_util.tree_map(lambda p: p * init_scale, params)
   n = parameter_count(params)
-  assert n == TABLE2_PARAMETERS, f"policy has {n} parameters, Table 2 says {TABLE2_PARAMETERS}"
+  assert tuple(hidden_sizes) != HIDDEN_SIZES or n == TABLE2_PARAMETERS, (
+      f"policy has {n} parameters, Table 2 says {TABLE2_PARAMETERS}")
   return params
 
 
+def hidden_sizes_of(params) -> tuple[int, ...]:
+  """The hidden layer widths of a PolicyMLP's parameters (static: read from shapes)."""
+  layers = params["params"]
+  return tuple(int(layers[f"hidden_{i}"]["kernel"].shape[1]) for i in range(len(layers) - 1))
+
+
 def apply_policy(params, obs):
-  return PolicyMLP().apply(params, obs)
+  return PolicyMLP(hidden_sizes=hidden_sizes_of(params)).apply(params, obs)
 
 
 def make_policy(params, normalizer=None) -> Callable[[jax.Array], jax.Array]:

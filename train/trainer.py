@@ -115,7 +115,7 @@ class Trainer:
   # -- state ----------------------------------------------------------------------------------------
 
   def init_state(self) -> TrainState:
-    params = networks.init_policy_params(self.init_key, self.config.init_scale)
+    params = networks.init_policy_params(self.init_key, self.config.init_scale, self.config.hidden_sizes)
     normalizer = running_statistics.init_state(specs.Array((STATE_SIZE,), jp.dtype(float)))
     state = TrainState(params=params, opt_state=self.optimizer.init(params), normalizer=normalizer,
                        nonfinite_in_a_row=jp.zeros((), jp.int32))
@@ -296,11 +296,21 @@ def train(environment=None, plan: Plan | None = None, config: TrainConfig | None
     return _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_from, init_checkpoint)
 
 
-def _check_same_inputs(config: TrainConfig, normalizer, source: str) -> None:
+def _check_same_inputs(config: TrainConfig, normalizer, source: str, params=None) -> None:
+  if params is not None and networks.hidden_sizes_of(params) != tuple(config.hidden_sizes):
+    raise BoxstepError(f"--init-from {source}: that run's policy has hidden layers "
+                       f"{list(networks.hidden_sizes_of(params))}, this one has hidden_sizes="
+                       f"{list(config.hidden_sizes)}")
   if config.normalize_observations != (normalizer is not None):
     raise BoxstepError(f"--init-from {source}: that run was trained with normalize_observations="
                        f"{normalizer is not None}, this one has {config.normalize_observations}: its parameters "
                        "expect other inputs")
+
+
+def check_init_source(config: TrainConfig, source: str | Path, which: str | int = "best") -> None:
+  """Raises BoxstepError if `source` has no such checkpoint or its policy does not fit `config`."""
+  params, normalizer, _ = checkpoints.initial_parameters(source, which)
+  _check_same_inputs(config, normalizer, str(source), params)
 
 
 def _warm_start(trainer: Trainer, state: TrainState, params, normalizer, source: str) -> TrainState:
@@ -322,7 +332,7 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_f
       raise BoxstepError("--init-from starts a new run and --resume continues one: pass one of them")
     # Read before anything is built or written: a bad source costs no compile and leaves no run behind.
     params, normalizer, record = checkpoints.initial_parameters(init_from, init_checkpoint)
-    _check_same_inputs(config, normalizer, str(init_from))
+    _check_same_inputs(config, normalizer, str(init_from), params)
   trainer = get_trainer(plan, config)
   state = trainer.init_state()
   start_epoch = 0
