@@ -346,6 +346,19 @@ def test_metrics_log_read_back_drops_only_a_last_line_cut_short(tmp_path):
   assert checkpoints.read_metrics(tmp_path / "none") == []
 
 
+def test_the_best_value_is_read_from_the_best_checkpoint_itself(plan, tmp_path):
+  config = TrainConfig(**TINY)
+  run = checkpoints.RunDirectory(tmp_path / "r", config, plan)
+  assert run.best_value() == float("inf")
+  state = {"params": networks.init_policy_params(jax.random.PRNGKey(0))}
+  run.save_best(3, state, 0.25)
+  run.save_best(5, state, 0.125)
+  run.close()
+  assert not (tmp_path / "r" / "metrics.jsonl").exists()  # no metrics row: the value comes with the checkpoint
+  again = checkpoints.RunDirectory(tmp_path / "r", config, plan, resume=True)
+  assert again.best.best_step() == 5 and again.best_value() == 0.125
+
+
 def test_existing_run_is_not_overwritten(tiny_run, plan):
   out, config, _, _ = tiny_run
   before = (out / "metrics.jsonl").read_bytes()

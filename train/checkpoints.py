@@ -118,12 +118,11 @@ class RunDirectory:
                      metrics={self.config.best_metric: float(value)}, force=True)
 
   def best_value(self) -> float:
-    """The best checkpoint's `config.best_metric` (inf while there is none)."""
-    step, key = self.best.best_step(), self.config.best_metric
+    """The best checkpoint's `config.best_metric` (inf while there is none), as saved with it."""
+    step = self.best.best_step()
     if step is None:
       return float("inf")
-    rows = [r for r in self.read_metrics() if r.get("epoch") == step and key in r]
-    return rows[-1][key] if rows else float("inf")
+    return float(self.best.metrics(step)[self.config.best_metric])
 
   def restore_latest(self, template):
     """(state, epoch) of the latest checkpoint, or (template, -1) if the run died before its first one;
