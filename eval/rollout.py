@@ -73,12 +73,29 @@ def end_places(final_states, task: TaskSpec) -> list[str]:
           "short" if up else "floor" for e, x, up in zip(error, s[:, 0], on_step)]
 
 
+FINGER_PLACES = ("behind", "on_top", "elsewhere")
+
+
+def finger_places(final_states, task: TaskSpec) -> list[str]:
+  """`FINGER_PLACES` of each final 12-dim state, relative to the box: behind it (its rear face, the side
+  the task pushes from, within the box's height: where a plan's relocation puts the finger), on top of it
+  (over the top face), or elsewhere (ahead of it, or away). A resting box is axis-aligned, so its
+  outline is the square of side 2·box_half about its centre."""
+  s = np.asarray(final_states, dtype=float)
+  dx, dz = s[:, 3] - s[:, 0], s[:, 4] - s[:, 1]
+  half, reach = task.box_half, task.box_half + 2 * task.finger_radius
+  behind = (dx < -half) & (dx > -reach - task.max_contact_gap) & (np.abs(dz) <= half)
+  on_top = (np.abs(dx) <= half + task.finger_radius) & (dz > half) & (dz < reach + task.max_contact_gap)
+  return ["behind" if b else "on_top" if t else "elsewhere" for b, t in zip(behind, on_top)]
+
+
 def final_metrics(final_states, task: TaskSpec) -> dict:
   """Table 3's metric and what goes with it, from final 12-dim states (E, 12).
 
   position error: ‖(x_o, z_o) − goal‖ in metres (the goal's θ is free, paper 5.1); success: error below
   the task's goal threshold; orientation: final θ_o in radians, and its distance to the nearest resting
-  orientation (a multiple of π/2: the box is a square); where each box ended (`end_places`).
+  orientation (a multiple of π/2: the box is a square); where each box ended (`end_places`) and where
+  its finger ended (`finger_places`).
   """
   s = np.asarray(final_states, dtype=float)
   error = np.linalg.norm(s[:, :2] - np.asarray(task.goal_pose[:2]), axis=1)
@@ -102,6 +119,8 @@ def final_metrics(final_states, task: TaskSpec) -> dict:
       "final_theta_off_resting_mean": float(np.mean(off_rest)),
       "end_place": (places := end_places(s, task)),
       "end_place_counts": {p: places.count(p) for p in END_PLACES},
+      "finger_place": (fingers := finger_places(s, task)),
+      "finger_place_counts": {p: fingers.count(p) for p in FINGER_PLACES},
       "final_box_pose": [[float(v) for v in row[:3]] for row in s],
       "final_finger_pose": [[float(v) for v in row[3:6]] for row in s],
   }

@@ -15,7 +15,7 @@ import pytest
 from boxstep.cli import main
 from boxstep_brax.env import BoxStepEnv
 from boxstep_brax.sampler import sample_states, sampling_regions
-from eval.rollout import end_places
+from eval.rollout import end_places, finger_places
 from eval.scales import SCALES
 
 EPISODES, HORIZON = SCALES["test"]["eval"]["episodes"], SCALES["test"]["eval"]["horizon"]
@@ -62,7 +62,7 @@ def direct_final_errors(run_dir, which, episodes, horizon, seed=0):
   return np.linalg.norm(final[:, :2] - np.asarray(plan.task.goal_pose[:2]), axis=1), final
 
 
-def test_eval_writes_every_field_and_matches_a_direct_rollout(run_dir, tmp_path, capsys):
+def test_eval_writes_every_field_and_matches_a_direct_rollout(run_dir, plan, tmp_path, capsys):
   out = tmp_path / "eval.json"
   rc = main(["eval", "--run", str(run_dir), "--checkpoint", "latest", "--episodes", str(EPISODES),
              "--horizon", str(HORIZON), "--json", str(out)])
@@ -88,6 +88,8 @@ def test_eval_writes_every_field_and_matches_a_direct_rollout(run_dir, tmp_path,
   # A few steps from G1: every box is still on the floor, and the report says so.
   assert r["end_place"] == ["floor"] * EPISODES and r["end_place_counts"]["floor"] == EPISODES
   assert f"boxes ended: {EPISODES} on the floor" in printed
+  assert r["finger_place"] == finger_places(final, plan.task) and sum(r["finger_place_counts"].values()) == EPISODES
+  assert "fingers ended: " in printed
 
 
 def test_end_places_in_the_order_of_the_task(task):
@@ -99,6 +101,19 @@ def test_end_places_in_the_order_of_the_task(task):
   states = np.zeros((len(rows), 12))
   states[:, :2] = rows
   assert end_places(states, task) == ["floor", "floor", "short", "short", "goal", "past", "past"]
+
+
+def test_finger_places_relative_to_the_box(task):
+  half, r = task.box_half, task.finger_radius
+  box = (1.5, task.step_height + half)
+  fingers = [(-half - r, 0.0), (-half - r - 0.05, -0.1),  # against the rear face, and just off it
+             (0.1, half + r), (-half, half + r + 0.05),  # on the top face, and over its rear edge
+             (half + r, 0.0), (-half - r, half + 0.5), (-1.5, 0.0)]  # ahead; high above; far behind
+  states = np.zeros((len(fingers), 12))
+  states[:, :2] = box
+  states[:, 3:5] = np.asarray(box) + np.asarray(fingers)
+  assert finger_places(states, task) == ["behind", "behind", "on_top", "on_top", "elsewhere", "elsewhere",
+                                         "elsewhere"]
 
 
 def test_eval_from_g2_starts_on_the_step_and_says_so(run_dir, plan, tmp_path, capsys):
