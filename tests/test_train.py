@@ -463,6 +463,19 @@ def test_nonfinite_updates_are_skipped_and_stop_the_run(plan, tmp_path, monkeypa
     np.testing.assert_array_equal(np.asarray(a), np.asarray(b))  # never updated with a NaN gradient
 
 
+def test_each_episode_gradient_is_clipped_to_its_own_norm():
+  from train.trainer import clip_each_episode
+  grads = {"a": jp.asarray([[3.0, 0.0], [0.3, 0.0], [jp.nan, 0.0]]), "b": jp.asarray([[4.0], [0.4], [1.0]])}
+  clipped = clip_each_episode(grads, 1.0)
+  np.testing.assert_allclose(clipped["a"][:2], [[0.6, 0.0], [0.3, 0.0]], rtol=1e-6)  # norm 5 → 1; 0.5 kept
+  np.testing.assert_allclose(clipped["b"][:2], [[0.8], [0.4]], rtol=1e-6)
+  assert not np.all(np.isfinite(np.asarray(clipped["a"][2])))  # still left out of the mean afterwards
+  assert clipped["a"].dtype == grads["a"].dtype
+  with pytest.raises(BoxstepError, match="episode_grad_clip"):
+    TrainConfig.create(overrides=["episode_grad_clip=-1"])
+  assert TrainConfig.saved({}).episode_grad_clip == 0.0
+
+
 def test_an_episode_with_a_nonfinite_loss_or_gradient_is_left_out_of_the_mean():
   losses = jp.array([1.0, 2.0, jp.nan, 4.0])
   terms = {"loss/oo": jp.array([0.5, 1.0, 1.5, 2.0])}

@@ -27,7 +27,8 @@ RUN_ONLY_FIELDS = frozenset({"epochs", "checkpoint_every", "keep_checkpoints", "
 # instant jumps): a default that changes later must not change what an old run reads as.
 SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0, "episode_transits": False,
                                       "validation_rollout_steps": 0, "relocation_gate": 0.0,
-                                      "lr_warmup_epochs": 0, "hidden_sizes": (32, 16, 8)}
+                                      "lr_warmup_epochs": 0, "hidden_sizes": (32, 16, 8),
+                                      "episode_grad_clip": 0.0}
 
 
 class TrainConfig(pydantic.BaseModel):
@@ -57,6 +58,12 @@ class TrainConfig(pydantic.BaseModel):
   # under 10 without (results/cpu-2026-12-15, "Why the relocation is unlearnt").
   lr_warmup_epochs: int = pydantic.Field(0, ge=0)
   grad_clip: float = pydantic.Field(1.0, gt=0.0)
+  # > 0: each episode's gradient is clipped to this global norm before the batch mean (grad_clip then clips
+  # the mean). 0 (the paper's): the plain mean of Algorithm 2. Why: on a relocating policy's own DAgger
+  # batches, the few episodes with the box tilted on the step edge carry most of the loss and set the
+  # gradient (results/cpu-2026-12-15, "Why the relocation is unlearnt"); clipped, each episode counts
+  # at most this much.
+  episode_grad_clip: float = pydantic.Field(0.0, ge=0.0, allow_inf_nan=False)
   # Table 2's MLP: random weights and biases, then multiplied by this (paper 5.1).
   init_scale: float = pydantic.Field(1.0, gt=0.0)
   # The MLP's hidden layer widths: Table 2's (32, 16, 8) by default. Others are a deviation from the paper,

@@ -189,6 +189,9 @@ class Trainer:
     states = jax.lax.with_sharding_constraint(states, self.batch_sharding)
     per_episode = jax.vmap(jax.value_and_grad(self._episode_loss, has_aux=True), in_axes=(None, None, 0))
     (losses, terms), grads = per_episode(state.params, normalizer, states)
+    episode_norms = episode_grad_norms(grads)
+    if self.config.episode_grad_clip > 0:
+      grads = clip_each_episode(grads, self.config.episode_grad_clip)
     loss, terms, grads, nonfinite = mean_of_finite_episodes(losses, terms, grads)
     grad_norm = optax.global_norm(grads)
     finite = (nonfinite < losses.shape[0]) & jp.isfinite(grad_norm)
@@ -199,9 +202,28 @@ class Trainer:
     new_state = TrainState(params=keep(params, state.params), opt_state=keep(opt_state, state.opt_state),
                            normalizer=keep(normalizer, state.normalizer),
                            nonfinite_in_a_row=jp.where(finite, 0, state.nonfinite_in_a_row + 1))
-    metrics = {"loss": loss, "grad_norm": grad_norm, "skipped": ~finite, "nonfinite_episodes": nonfinite, **terms,
+    metrics = {"loss": loss, "grad_norm": grad_norm, "episode_grad_norm_median": jp.nanmedian(episode_norms),
+               "skipped": ~finite, "nonfinite_episodes": nonfinite, **terms,
                **batch_info}
     return new_state, metrics
+
+
+def episode_grad_norms(grads):
+  """The global norm of each episode's gradient (leading axis = episodes)."""
+  leaves = jax.tree_util.tree_leaves(grads)
+  return jp.sqrt(sum(jp.sum(jp.square(g.reshape(g.shape[0], -1)), axis=1) for g in leaves))
+
+
+def clip_each_episode(grads, max_norm: float):
+  """Per-episode gradients (leading axis = episodes), each scaled down to at most `max_norm` in global norm.
+  A non-finite gradient stays non-finite, so that mean_of_finite_episodes still leaves it out."""
+  norms = episode_grad_norms(grads)
+  scale = jp.minimum(1.0, max_norm / jp.where(norms > 0, norms, 1.0))
+
+  def apply(g):
+    return g * scale.reshape(scale.shape + (1,) * (g.ndim - 1)).astype(g.dtype)
+
+  return jax.tree_util.tree_map(apply, grads)
 
 
 def mean_of_finite_episodes(losses, terms, grads):
