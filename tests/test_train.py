@@ -131,7 +131,7 @@ def tiny_run(plan, tmp_path_factory):
 
 def test_run_writes_every_output(tiny_run):
   out, config, _, metrics = tiny_run
-  assert json.loads((out / "config.json").read_text()) == config.model_dump()
+  assert json.loads((out / "config.json").read_text()) == config.model_dump(mode="json")
   rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
   assert [r["epoch"] for r in rows] == list(range(config.epochs))
   for key in ("loss", "grad_norm", "loss/oo", "loss/mm", "loss/og", "dagger", "env_steps_per_s", "wall_time",
