@@ -57,7 +57,8 @@ def format_report(r: dict) -> str:
                  f"{c['goal']} at the goal, {c['past']} past it")
   if "finger_place_counts" in r:
     c = r["finger_place_counts"]
-    lines.append(f"  fingers ended: {c['behind']} behind the box, {c['on_top']} on top of it, {c['elsewhere']} elsewhere")
+    lines.append(f"  fingers ended: {c['behind']} behind the box, {c['on_top']} on top of it, "
+                 f"{c['elsewhere']} elsewhere")
   if r["nonfinite_episodes"]:
     lines.append(f"  {r['nonfinite_episodes']} episodes ended in a non-finite state")
   return "\n".join(lines)

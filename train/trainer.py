@@ -301,7 +301,7 @@ def train(environment=None, plan: Plan | None = None, config: TrainConfig | None
           progress_fn: Callable[[int, dict], None] = lambda *_: None, checkpoint_dir: str | Path | None = None,
           resume: bool = False, stop_after: int | None = None, init_from: str | Path | None = None,
           init_checkpoint: str | int = "best"):
-  """Trains the Table 2 policy by guided (or unguided) APG; returns (make_policy, params, metrics).
+  """Trains the policy (Table 2's MLP unless config.hidden_sizes says otherwise) by guided (or unguided) APG; returns (make_policy, params, metrics).
 
   `environment` is accepted for Brax's signature; the env is built from the plan's task and the config
   (its reward wrapper needs the plan). `checkpoint_dir` receives Orbax checkpoints, `metrics.jsonl`,
@@ -318,8 +318,8 @@ def train(environment=None, plan: Plan | None = None, config: TrainConfig | None
     return _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_from, init_checkpoint)
 
 
-def _check_same_inputs(config: TrainConfig, normalizer, source: str, params=None) -> None:
-  if params is not None and networks.hidden_sizes_of(params) != tuple(config.hidden_sizes):
+def _check_same_inputs(config: TrainConfig, params, normalizer, source: str) -> None:
+  if networks.hidden_sizes_of(params) != tuple(config.hidden_sizes):
     raise BoxstepError(f"--init-from {source}: that run's policy has hidden layers "
                        f"{list(networks.hidden_sizes_of(params))}, this one has hidden_sizes="
                        f"{list(config.hidden_sizes)}")
@@ -332,12 +332,12 @@ def _check_same_inputs(config: TrainConfig, normalizer, source: str, params=None
 def check_init_source(config: TrainConfig, source: str | Path, which: str | int = "best") -> None:
   """Raises BoxstepError if `source` has no such checkpoint or its policy does not fit `config`."""
   params, normalizer, _ = checkpoints.initial_parameters(source, which)
-  _check_same_inputs(config, normalizer, str(source), params)
+  _check_same_inputs(config, params, normalizer, str(source))
 
 
 def _warm_start(trainer: Trainer, state: TrainState, params, normalizer, source: str) -> TrainState:
   """`state` with another run's policy parameters (cast to this run's dtypes) and a fresh optimizer."""
-  _check_same_inputs(trainer.config, normalizer, source)
+  _check_same_inputs(trainer.config, params, normalizer, source)
   cast = lambda new, old: jp.asarray(new, dtype=old.dtype)  # noqa: E731
   params = jax.tree_util.tree_map(cast, params, state.params)
   if normalizer is not None:
@@ -354,7 +354,7 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_f
       raise BoxstepError("--init-from starts a new run and --resume continues one: pass one of them")
     # Read before anything is built or written: a bad source costs no compile and leaves no run behind.
     params, normalizer, record = checkpoints.initial_parameters(init_from, init_checkpoint)
-    _check_same_inputs(config, normalizer, str(init_from), params)
+    _check_same_inputs(config, params, normalizer, str(init_from))
   trainer = get_trainer(plan, config)
   state = trainer.init_state()
   start_epoch = 0
