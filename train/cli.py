@@ -38,9 +38,10 @@ def run(args) -> int:
   fields = {"mode": args.mode} if args.mode else {}
   config = TrainConfig.create(args.config, args.set, **fields)
   if args.init_from:
-    from train.trainer import check_init_source
-    # A bad source, or one whose policy this config cannot take: one line before anything runs.
-    check_init_source(config, args.init_from, args.init_checkpoint)
+    from train.trainer import read_init_source
+    # A bad source, or one whose policy this config cannot take: one line before anything is printed (train()
+    # reads it again, ms, as every warm start does).
+    read_init_source(config, args.init_from, args.init_checkpoint)
   plan = load_plan(args.plan)
   check_plan_task(plan, DEFAULT_TASK, where=args.plan)
   out = Path(args.out)

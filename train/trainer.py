@@ -301,7 +301,8 @@ def train(environment=None, plan: Plan | None = None, config: TrainConfig | None
           progress_fn: Callable[[int, dict], None] = lambda *_: None, checkpoint_dir: str | Path | None = None,
           resume: bool = False, stop_after: int | None = None, init_from: str | Path | None = None,
           init_checkpoint: str | int = "best"):
-  """Trains the policy (Table 2's MLP unless config.hidden_sizes says otherwise) by guided (or unguided) APG; returns (make_policy, params, metrics).
+  """Trains the policy (Table 2's MLP unless config.hidden_sizes says otherwise) by guided (or unguided) APG;
+  returns (make_policy, params, metrics).
 
   `environment` is accepted for Brax's signature; the env is built from the plan's task and the config
   (its reward wrapper needs the plan). `checkpoint_dir` receives Orbax checkpoints, `metrics.jsonl`,
@@ -319,9 +320,9 @@ def train(environment=None, plan: Plan | None = None, config: TrainConfig | None
 
 
 def _check_same_inputs(config: TrainConfig, params, normalizer, source: str) -> None:
-  if networks.hidden_sizes_of(params) != tuple(config.hidden_sizes):
+  if (widths := networks.hidden_sizes_of(params)) != config.hidden_sizes:
     raise BoxstepError(f"--init-from {source}: that run's policy has hidden layers "
-                       f"{list(networks.hidden_sizes_of(params))}, this one has hidden_sizes="
+                       f"{list(widths)}, this one has hidden_sizes="
                        f"{list(config.hidden_sizes)}")
   if config.normalize_observations != (normalizer is not None):
     raise BoxstepError(f"--init-from {source}: that run was trained with normalize_observations="
@@ -329,15 +330,17 @@ def _check_same_inputs(config: TrainConfig, params, normalizer, source: str) -> 
                        "expect other inputs")
 
 
-def check_init_source(config: TrainConfig, source: str | Path, which: str | int = "best") -> None:
-  """Raises BoxstepError if `source` has no such checkpoint or its policy does not fit `config`."""
-  params, normalizer, _ = checkpoints.initial_parameters(source, which)
+def read_init_source(config: TrainConfig, source: str | Path, which: str | int = "best"):
+  """(params, normalizer, record) of `source`'s checkpoint for a warm start under `config`; BoxstepError if
+  there is no such checkpoint or its policy does not fit `config`. Every warm start reads its source here."""
+  params, normalizer, record = checkpoints.initial_parameters(source, which)
   _check_same_inputs(config, params, normalizer, str(source))
+  return params, normalizer, record
 
 
-def _warm_start(trainer: Trainer, state: TrainState, params, normalizer, source: str) -> TrainState:
-  """`state` with another run's policy parameters (cast to this run's dtypes) and a fresh optimizer."""
-  _check_same_inputs(trainer.config, params, normalizer, source)
+def _warm_start(trainer: Trainer, state: TrainState, params, normalizer) -> TrainState:
+  """`state` with another run's policy parameters (cast to this run's dtypes, checked by read_init_source)
+  and a fresh optimizer."""
   cast = lambda new, old: jp.asarray(new, dtype=old.dtype)  # noqa: E731
   params = jax.tree_util.tree_map(cast, params, state.params)
   if normalizer is not None:
@@ -353,21 +356,20 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_f
     if resume:
       raise BoxstepError("--init-from starts a new run and --resume continues one: pass one of them")
     # Read before anything is built or written: a bad source costs no compile and leaves no run behind.
-    params, normalizer, record = checkpoints.initial_parameters(init_from, init_checkpoint)
-    _check_same_inputs(config, params, normalizer, str(init_from))
+    params, normalizer, record = read_init_source(config, init_from, init_checkpoint)
   trainer = get_trainer(plan, config)
   state = trainer.init_state()
   start_epoch = 0
   if record is not None:
-    state = _warm_start(trainer, state, params, normalizer, str(init_from))
+    state = _warm_start(trainer, state, params, normalizer)
   run = (checkpoints.RunDirectory(checkpoint_dir, config, plan, resume=resume, init_from=record)
          if checkpoint_dir else None)
   if run is not None and resume:
     source = run.init_from
     if source is not None and run.latest.latest_step() is None:
       # A warm-started run killed before its first checkpoint starts from the same parameters again.
-      params, normalizer, _ = checkpoints.initial_parameters(source["run"], source["epoch"])
-      state = _warm_start(trainer, state, params, normalizer, source["run"])
+      params, normalizer, _ = read_init_source(config, source["run"], source["epoch"])
+      state = _warm_start(trainer, state, params, normalizer)
     state, last = run.restore_latest(state)
     start_epoch = last + 1
 
