@@ -22,6 +22,7 @@ from the stuck state gets the finger round the box against a transit and not aga
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -34,94 +35,6 @@ from boxstep_brax.plan import Plan
 from boxstep_brax.task import TaskSpec
 
 DEFAULT_CLEARANCE = 0.05     # m between the finger's surface and the box's during a transit
-
-
-def _rotation(theta: float) -> np.ndarray:
-  # The same world-from-body convention as geometry.rotation (θ about +y), in NumPy: targets are data.
-  c, s = math.cos(theta), math.sin(theta)
-  return np.array([[c, s], [-s, c]])
-
-
-def _perimeter_s(u: np.ndarray, b: float) -> float:
-  """Arc length along the square [-b, b]² (counter-clockwise from (-b, -b)) of a point on its boundary."""
-  x, z = u
-  if abs(z + b) < 1e-9:
-    return x + b
-  if abs(x - b) < 1e-9:
-    return 2 * b + (z + b)
-  if abs(z - b) < 1e-9:
-    return 4 * b + (b - x)
-  return 6 * b + (b - z)
-
-
-def _perimeter_point(s: float, b: float) -> np.ndarray:
-  s = s % (8 * b)
-  side, t = divmod(s, 2 * b)
-  return [np.array([-b + t, -b]), np.array([b, -b + t]), np.array([b - t, b]), np.array([-b, b - t])][int(side)]
-
-
-def _onto_outline(u: np.ndarray, b: float) -> np.ndarray:
-  """The point of the square's boundary a body-frame point moves to: straight out through the nearest face
-  from inside, the nearest boundary point from outside."""
-  if np.max(np.abs(u)) >= b:
-    return np.clip(u, -b, b)
-  i = int(np.argmax(np.abs(u)))
-  out = u.copy()
-  out[i] = math.copysign(b, u[i]) if u[i] != 0 else b
-  return out
-
-
-def _walk(s0: float, s1: float, direction: int, b: float) -> list[np.ndarray]:
-  """Body-frame corners passed walking the boundary from s0 to s1 (direction +1: counter-clockwise)."""
-  perimeter = 8 * b
-  length = (s1 - s0) % perimeter if direction > 0 else (s0 - s1) % perimeter
-  corners, travelled = [], 0.0
-  s = s0
-  while True:
-    to_corner = (2 * b - s % (2 * b)) if direction > 0 else (s % (2 * b) or 2 * b)
-    if travelled + to_corner >= length - 1e-12:
-      return corners
-    travelled += to_corner
-    s = (s + direction * to_corner) % perimeter
-    corners.append(_perimeter_point(s, b))
-
-
-def _resample(points: np.ndarray, spacing: float) -> np.ndarray:
-  """Points strictly between the polyline's ends, `spacing` apart or a little less (evenly spread)."""
-  seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-  cum = np.concatenate([[0.0], np.cumsum(seg)])
-  n = max(int(math.ceil(cum[-1] / spacing)), 1)
-  at = np.linspace(0.0, cum[-1], n + 1)[1:-1]
-  return np.stack([np.interp(at, cum, points[:, k]) for k in range(2)], axis=1).reshape(-1, 2)
-
-
-def _clear_of_ground(points: np.ndarray, task: TaskSpec) -> bool:
-  x, z = points[:, 0], points[:, 1]
-  on_step = (x >= task.step_x - task.finger_radius) & (x <= task.step_end + task.finger_radius)
-  ground = np.where(on_step, task.step_height, 0.0)
-  return bool(np.all(z >= ground + task.finger_radius - 1e-9))
-
-
-def relocation_transit(box_pose, start, end, task: TaskSpec, speed: float,
-                       clearance: float = DEFAULT_CLEARANCE) -> np.ndarray:
-  """Finger positions (K, 2), one a control step, strictly between `start` and `end` (world (x, z)), around a
-  box at rest at `box_pose`. Of the two ways round, the shorter of those that keep clear of the floor and
-  the step (the shorter of both if neither does)."""
-  box_pose = np.asarray(box_pose, dtype=float)
-  start, end = np.asarray(start, dtype=float)[:2], np.asarray(end, dtype=float)[:2]
-  rot = _rotation(float(box_pose[2]))
-  b = task.box_half + task.finger_radius + clearance
-  u0 = _onto_outline(rot.T @ (start - box_pose[:2]), b)
-  u1 = _onto_outline(rot.T @ (end - box_pose[:2]), b)
-  s0, s1 = _perimeter_s(u0, b), _perimeter_s(u1, b)
-  spacing = speed * task.control_dt
-  ways = []
-  for direction in (1, -1):
-    body = [u0, *_walk(s0, s1, direction, b), u1]
-    world = np.stack([start, *[box_pose[:2] + rot @ u for u in body], end])
-    points = _resample(world, spacing)
-    ways.append((not _clear_of_ground(points, task), len(points), points))
-  return min(ways, key=lambda w: (w[0], w[1]))[2]
 
 
 def guidance_targets(plan: Plan, transit_speed: float,
@@ -148,14 +61,14 @@ def guidance_targets(plan: Plan, transit_speed: float,
   return np.concatenate(rows), np.concatenate(transit)
 
 
-# -- a transit from wherever the finger starts (JAX) -----------------------------------------------------
+# -- the path round the box (JAX) --------------------------------------------------------------------------
 #
-# The table above spells out the plan's own relocations. An episode can also start with the finger where no
-# plan state has it: Algorithm 1 puts it on the top face of a box anywhere on the step, where the nearest plan
-# state is on the push along the step, its finger behind the box. Tracking that straight away pulls the
-# finger through the box. `episode_transit` gives such an episode a transit of its own, computed at the reset
-# from the state: the same path as `relocation_transit` (the same outline, the same choice of way round),
-# from the finger to the target's contact, round the box where it stands, which the box target holds.
+# One path for both uses: the plan's own relocations above (sampled once, on the host, into the target table)
+# and an episode's own transit (`episode_transit`, computed at the reset from the state, inside the compiled
+# epoch). An episode can start with the finger where no plan state has it: Algorithm 1 puts it on the top face
+# of a box anywhere on the step, where the nearest plan state is on the push along the step, its finger behind
+# the box. Tracking that straight away pulls the finger through the box; its own transit takes the finger
+# round the box where it stands, which the box target holds, to the target's contact.
 
 
 class Transit(NamedTuple):
@@ -220,8 +133,9 @@ def _clear_of_ground_jax(points, task: TaskSpec):
 
 def transit_round_box(box_pose, start, end, task: TaskSpec, clearance: float = DEFAULT_CLEARANCE,
                       ground_checks: int = 64) -> Transit:
-  """The path `relocation_transit` takes (JAX): of the two ways round the outline, the shorter of those
-  that keep clear of floor and step (checked at `ground_checks` points), the shorter of both if neither."""
+  """The path round a box at rest at `box_pose` from `start` to `end` (world (x, z)): in to the box's outline
+  grown by the finger radius and `clearance`, along it, out to `end`. Of the two ways round, the shorter of
+  those that keep clear of floor and step (checked at `ground_checks` points), the shorter of both if neither."""
   box_pose, start, end = jp.asarray(box_pose), jp.asarray(start)[:2], jp.asarray(end)[:2]
   rot = rotation(box_pose[2])
   b = task.box_half + task.finger_radius + clearance
@@ -240,7 +154,7 @@ def transit_round_box(box_pose, start, end, task: TaskSpec, clearance: float = D
 
   ccw, ccw_blocked = way(1.0)
   cw, cw_blocked = way(-1.0)
-  # (blocked, length) in lexicographic order, ties to counter-clockwise as `relocation_transit` has them.
+  # (blocked, length) in lexicographic order, ties to counter-clockwise.
   take_cw = (cw_blocked < ccw_blocked) | ((cw_blocked == ccw_blocked) & (cw.arc < ccw.arc))
   return jax.tree_util.tree_map(lambda a, c: jp.where(take_cw, c, a), ccw, cw)
 
@@ -273,3 +187,24 @@ def episode_transit(x0, target, task: TaskSpec, speed: float, clearance: float =
   tr = transit_round_box(box, finger, end, task, clearance)
   steps = jp.ceil(tr.length / (speed * task.control_dt)).astype(jp.int32)
   return tr, jp.where(crosses_box(box, finger, end, task), steps, 0)
+
+
+def relocation_transit(box_pose, start, end, task: TaskSpec, speed: float,
+                       clearance: float = DEFAULT_CLEARANCE) -> np.ndarray:
+  """Finger positions (K, 2), one a control step at `speed`, strictly between `start` and `end` along
+  `transit_round_box`'s path: K + 1 steps of equal length. Host-side, in float64, for the target table."""
+  with jax.enable_x64(True):
+    args = tuple(jp.asarray(v, jp.float64) for v in (box_pose, start, end))
+    tr = _host_transit(*args, task, clearance)
+    length = float(tr.length)
+    steps = max(math.ceil(length / (speed * task.control_dt)), 1)
+    return np.asarray(_host_points(tr, steps), dtype=float).reshape(-1, 2)
+
+
+# Compiled once per task (and once per point count): op by op, one transit took about 2 s on the host.
+_host_transit = jax.jit(transit_round_box, static_argnums=(3, 4))
+
+
+@functools.partial(jax.jit, static_argnums=1)
+def _host_points(tr: Transit, steps: int):
+  return jax.vmap(lambda j: path_point(tr, j * tr.length / steps))(jp.arange(1, steps))

@@ -104,30 +104,7 @@ def test_the_guided_reward_targets_the_transit(plan):
   assert int(with_transit.first_index(x)) == middle
 
 
-# -- an episode's own transit (JAX) ------------------------------------------------------------------
-
-def jax_points(box, start, end, speed=SPEED):
-  """The JAX transit sampled as `relocation_transit` samples its path: n steps of equal length."""
-  from boxstep_brax.guidance import path_point, transit_round_box
-  with jax.enable_x64(True):
-    tr = transit_round_box(np.asarray(box, float), np.asarray(start, float), np.asarray(end, float), T)
-    n = int(np.ceil(float(tr.length) / (speed * T.control_dt)))
-    return np.stack([np.asarray(path_point(tr, j * tr.length / n)) for j in range(1, n)])
-
-
-def test_the_jax_transit_takes_the_numpy_path(plan):
-  k = int(np.flatnonzero(plan.relocation)[0])
-  floor_box, turned = np.array([0.0, T.box_half, 0.0]), np.array([0.0, 0.6, 0.3])
-  rot = np.array([[np.cos(0.3), np.sin(0.3)], [-np.sin(0.3), np.cos(0.3)]])
-  off = T.box_half + T.finger_radius
-  cases = [(plan.box[k - 1], plan.finger[k - 1, :2], plan.finger[k, :2]),
-           (floor_box, side(floor_box, "left"), side(floor_box, "top")),
-           (floor_box, side(floor_box, "left"), side(floor_box, "right")),  # over the top, not through the floor
-           (turned, turned[:2] + rot @ np.array([-off, 0.0]), turned[:2] + rot @ np.array([off, 0.0]))]
-  for box, start, end in cases:
-    expected = relocation_transit(box, start, end, T, SPEED)
-    np.testing.assert_allclose(jax_points(box, start, end), expected, atol=1e-9)
-
+# -- an episode's own transit --------------------------------------------------------------------------
 
 def test_a_straight_way_through_the_box_is_told_from_one_past_it():
   from boxstep_brax.guidance import crosses_box
