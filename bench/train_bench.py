@@ -12,9 +12,14 @@ An epoch is a DAgger epoch (probability ε) or a sampled one, and the two cost d
 first rolls the policy out for |B|/R·stride steps): the epochs are timed one by one after the first (the
 compile), each kind's median is reported, and the epoch time is their ε-weighted mean, what a long run
 averages. `--epochs` must leave at least one of each kind (the kinds follow from the trainer's seed).
+`--remat 0 1` times the epoch without and with `jax.checkpoint` on each control step (TrainConfig.remat_steps);
+the baseline's rollout gets the same, so that each ratio compares like with like (rows of one |B| side by side
+give the cost of the recomputation). Each row also has the memory XLA plans for the compiled epoch and
+baseline (`memory_analysis()`: temporaries, the stored forward pass among them), which decides the largest |B|; a
+batch that does not fit on the device gives a row that says so instead of ending the sweep.
 
   python bench/train_bench.py [--batch 64 256] [--horizon 32] [--epochs 12] [--dagger-rollouts 1 32]
-                              [--dagger-stride 1] [--float32]
+                              [--dagger-stride 1] [--remat 0 1] [--float32]
 """
 
 from __future__ import annotations
@@ -45,20 +50,28 @@ def timed(fn, repeats):
   return first, best
 
 
-def bench_one(plan, batch, horizon, repeats, float64, epochs=12, rollouts=1, stride=1):
+def temp_bytes(compiled) -> int | None:
+  """XLA's planned temporary memory of a compiled function, or None where the backend does not say."""
+  analysis = compiled.memory_analysis()
+  return None if analysis is None else int(analysis.temp_size_in_bytes)
+
+
+def bench_one(plan, batch, horizon, repeats, float64, epochs=12, rollouts=1, stride=1, remat=False):
   from boxstep_brax.sampler import sample_states
   from train import networks
   from train.config import TrainConfig
   from train.trainer import Trainer
 
   config = TrainConfig(batch_size=batch, horizon=horizon, validation_size=min(batch, 32), float64=float64,
-                       dagger_rollouts=rollouts, dagger_stride=stride)
+                       dagger_rollouts=rollouts, dagger_stride=stride, remat_steps=remat)
   trainer = Trainer(plan, config)
   state = trainer.init_state()
   times = {True: [], False: []}
   t0 = time.perf_counter()
+  # Compiled ahead of time (the first epoch's time still includes it) so that its memory plan can be read.
+  epoch_step = trainer.epoch_step.lower(state, np.int32(0)).compile()
   for epoch in range(epochs + 1):
-    state, m = trainer.epoch_step(state, epoch)
+    state, m = epoch_step(state, np.int32(epoch))
     jax.block_until_ready(m["loss"])
     t1 = time.perf_counter()
     if epoch == 0:
@@ -80,19 +93,25 @@ def bench_one(plan, batch, horizon, repeats, float64, epochs=12, rollouts=1, str
       def body(s, _):
         s = env.step(s, networks.apply_policy(params, s.obs))
         return s, jp.sum((s.obs[:2] - goal) ** 2) + 0.1 * jp.sum(s.obs[6:] ** 2)
+      if remat:
+        body = jax.checkpoint(body, prevent_cse=False)
       return jp.mean(jax.lax.scan(body, env.reset_to(x0), None, length=horizon)[1])
     return jp.mean(jax.vmap(rollout)(states))
 
-  bare_grad = jax.jit(jax.grad(bare_loss))
   params = state.params
+  t0 = time.perf_counter()
+  bare_grad = jax.jit(jax.grad(bare_loss)).lower(params).compile()
+  bare_compile = time.perf_counter() - t0
 
   def run_bare():
     jax.block_until_ready(bare_grad(params))
 
   bare_first, bare_t = timed(run_bare, repeats)
+  bare_first += bare_compile
   steps = batch * horizon
   return {
       "batch": batch, "horizon": horizon, "float64": float64, "dagger_rollouts": rollouts, "dagger_stride": stride,
+      "remat_steps": remat, "epoch_temp_bytes": temp_bytes(epoch_step), "bare_temp_bytes": temp_bytes(bare_grad),
       "dagger_epoch_s": round(dagger_t, 4), "sampled_epoch_s": round(sampled_t, 4),
       "epochs_timed": {"dagger": len(times[True]), "sampled": len(times[False])},
       "epoch_env_steps_per_s": round(steps / epoch_t), "bare_grad_env_steps_per_s": round(steps / bare_t),
@@ -110,6 +129,8 @@ def main():
   ap.add_argument("--dagger-rollouts", type=int, nargs="+", default=[1],
                   help="R: a DAgger batch is R rollouts side by side (1: the paper's one rollout)")
   ap.add_argument("--dagger-stride", type=int, default=1)
+  ap.add_argument("--remat", type=int, nargs="+", choices=(0, 1), default=[0],
+                  help="1: jax.checkpoint on each control step of the epoch's rollouts (TrainConfig.remat_steps)")
   ap.add_argument("--float32", action="store_true", help="float32 (default: float64, the trainer's default)")
   ap.add_argument("--plan", help="plan file (default: plan seed 0 now)")
   ap.add_argument("--no-record", action="store_true")
@@ -129,9 +150,18 @@ def main():
     for r in args.dagger_rollouts:
       if b % r:
         raise SystemExit(f"--dagger-rollouts {r} must divide --batch {b}")
-      row = bench_one(plan, b, args.horizon, args.repeats, float64, args.epochs, r, args.dagger_stride)
-      print(row, flush=True)
-      rows.append(row)
+      for remat in args.remat:
+        try:
+          row = bench_one(plan, b, args.horizon, args.repeats, float64, args.epochs, r, args.dagger_stride,
+                          bool(remat))
+        except jax.errors.JaxRuntimeError as e:
+          if "RESOURCE_EXHAUSTED" not in str(e):
+            raise
+          row = {"batch": b, "horizon": args.horizon, "float64": float64, "dagger_rollouts": r,
+                 "dagger_stride": args.dagger_stride, "remat_steps": bool(remat),
+                 "error": "out of device memory: " + str(e).splitlines()[0][:300]}
+        print(row, flush=True)
+        rows.append(row)
   if not args.no_record:
     append_result("bench/train_bench.py " + " ".join(sys.argv[1:]), {"runs": rows})
 

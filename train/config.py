@@ -28,7 +28,7 @@ RUN_ONLY_FIELDS = frozenset({"epochs", "checkpoint_every", "keep_checkpoints", "
 SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0, "episode_transits": False,
                                       "validation_rollout_steps": 0, "relocation_gate": 0.0,
                                       "lr_warmup_epochs": 0, "hidden_sizes": (32, 16, 8),
-                                      "episode_grad_clip": 0.0}
+                                      "episode_grad_clip": 0.0, "remat_steps": False}
 
 
 class TrainConfig(pydantic.BaseModel):
@@ -96,6 +96,11 @@ class TrainConfig(pydantic.BaseModel):
   # sideways velocity (as Algorithm 1's lifted samples do) come out NaN; in float64 they are finite.
   solver_iterations: int = pydantic.Field(6, ge=1)
   float64: bool = True
+  # True: `jax.checkpoint` on each control step of a training rollout, so the backward pass recomputes the
+  # step's solver iterations from its start state instead of keeping them: the same gradient for less memory
+  # and more compute (bench/train_bench.py --remat measures both). For batches that do not fit on one card
+  # otherwise (an H200 ran out at |B| = 16384, N = 32). A `--resume` may change it.
+  remat_steps: bool = False
   # Validation on fixed G1 states every `validation_every` epochs.
   validation_every: int = pydantic.Field(10, ge=1)
   validation_size: int = pydantic.Field(32, ge=1)
@@ -177,8 +182,11 @@ class TrainConfig(pydantic.BaseModel):
     return "validation_final_error" if self.validation_rollout_steps else "validation_loss"
 
   def resume_settings(self) -> dict[str, Any]:
-    """What `--resume` refuses to change: the epoch settings and what the best checkpoint is chosen by."""
-    return {**self.epoch_settings(), "validation_rollout_steps": self.validation_rollout_steps}
+    """What `--resume` refuses to change: the epoch settings and what the best checkpoint is chosen by, less
+    how the gradient is computed (remat_steps), which does not change its value."""
+    settings = {**self.epoch_settings(), "validation_rollout_steps": self.validation_rollout_steps}
+    del settings["remat_steps"]
+    return settings
 
   def epoch_settings(self) -> dict[str, Any]:
     """The settings an epoch computes from: trainers that agree on these share compiled functions. Left

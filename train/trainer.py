@@ -139,13 +139,21 @@ class Trainer:
       terms = {k: v for k, v in state.metrics.items() if k.startswith("loss/")}
       return state, (state.reward, terms)
 
+    if self.config.remat_steps:
+      # Inside a scan, common-subexpression elimination cannot undo the recomputation: prevent_cse=False
+      # (as jax.checkpoint's documentation advises for scan bodies).
+      body = jax.checkpoint(body, prevent_cse=False)
     _, (rewards, terms) = jax.lax.scan(body, env.reset_to(x0), None, length=self.config.horizon)
     return -jp.mean(rewards), jax.tree_util.tree_map(jp.mean, terms)
 
+  def _per_episode(self, fn, params, normalizer, states):
+    """fn(params, normalizer, x0) for each of the batch's initial states, the batch split over the devices."""
+    states = jax.lax.with_sharding_constraint(states, self.batch_sharding)
+    return jax.vmap(fn, in_axes=(None, None, 0))(params, normalizer, states)
+
   def _batch_loss(self, params, normalizer, states):
     """−mean reward over |B| rollouts of N steps; also the mean of each eq. (1) term."""
-    states = jax.lax.with_sharding_constraint(states, self.batch_sharding)
-    losses, terms = jax.vmap(self._episode_loss, in_axes=(None, None, 0))(params, normalizer, states)
+    losses, terms = self._per_episode(self._episode_loss, params, normalizer, states)
     return jp.mean(losses), jax.tree_util.tree_map(jp.mean, terms)
 
   def _validation_final_error(self, state: TrainState, steps: int):
@@ -186,9 +194,8 @@ class Trainer:
       normalizer = running_statistics.update(normalizer, states)
     # One gradient per episode, so that an episode whose contact solve blew up (a NaN loss or gradient) is
     # left out of the mean instead of voiding the whole batch's update.
-    states = jax.lax.with_sharding_constraint(states, self.batch_sharding)
-    per_episode = jax.vmap(jax.value_and_grad(self._episode_loss, has_aux=True), in_axes=(None, None, 0))
-    (losses, terms), grads = per_episode(state.params, normalizer, states)
+    (losses, terms), grads = self._per_episode(jax.value_and_grad(self._episode_loss, has_aux=True),
+                                               state.params, normalizer, states)
     episode_norms = episode_grad_norms(grads)
     if self.config.episode_grad_clip > 0:
       grads = clip_each_episode(grads, self.config.episode_grad_clip)
