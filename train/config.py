@@ -98,8 +98,10 @@ class TrainConfig(pydantic.BaseModel):
   float64: bool = True
   # True: `jax.checkpoint` on each control step of a training rollout, so the backward pass recomputes the
   # step's solver iterations from its start state instead of keeping them: the same gradient for less memory
-  # and more compute (bench/train_bench.py --remat measures both). For batches that do not fit on one card
-  # otherwise (an H200 ran out at |B| = 16384, N = 32). A `--resume` may change it.
+  # and twice the forward pass. For batches that do not fit on one card otherwise (an H200 ran out at
+  # |B| = 16384, N = 32); on 2 CPU cores the epoch was 1.16x faster with it as well (23x less memory;
+  # bench/train_bench.py --remat, bench/RESULTS.md). Off by default until a GPU measures it. A `--resume` may
+  # change it.
   remat_steps: bool = False
   # Validation on fixed G1 states every `validation_every` epochs.
   validation_every: int = pydantic.Field(10, ge=1)
