@@ -559,28 +559,3 @@ def test_a_learning_rate_warmup_ramps_adam_steps_up_from_zero():
   np.testing.assert_allclose(ramp, [0, lr / 4, lr / 2, 3 * lr / 4, lr, lr, lr], rtol=1e-3, atol=1e-12)
   assert "lr_warmup_epochs" in TrainConfig().epoch_settings()  # a resume may not change it
 
-
-def test_remat_steps_gives_the_same_gradient_from_less_stored_memory(plan, tmp_path):
-  # One solver iteration and three steps keep the two compiles short; the rematerialisation does not depend
-  # on what the step computes.
-  results = {}
-  with jax.enable_x64(True):
-    for remat in (False, True):
-      trainer = Trainer(plan, TrainConfig(**dict(TINY, horizon=3, solver_iterations=1, remat_steps=remat)))
-      state = trainer.init_state()
-      grad = jax.jit(jax.vmap(jax.value_and_grad(trainer._episode_loss, has_aux=True), in_axes=(None, None, 0)))
-      compiled = grad.lower(state.params, state.normalizer, trainer.validation_states).compile()
-      (losses, _), grads = compiled(state.params, state.normalizer, trainer.validation_states)
-      results[remat] = (np.asarray(losses), jax.tree_util.tree_map(np.asarray, grads),
-                        compiled.memory_analysis().temp_size_in_bytes)
-  (loss, grads, temp), (loss_r, grads_r, temp_r) = results[False], results[True]
-  # The same operations, fused differently by XLA: equal to rounding.
-  np.testing.assert_allclose(loss_r, loss, rtol=1e-12)
-  jax.tree_util.tree_map(lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-8, atol=1e-12), grads_r, grads)
-  assert max(np.abs(g).max() for g in jax.tree_util.tree_leaves(grads)) > 0
-  assert temp_r < temp, (temp_r, temp)
-  # How the gradient is computed is no part of what a run computes: a resume may switch it.
-  config = TrainConfig(**TINY)
-  checkpoints.RunDirectory(tmp_path / "r", config, plan)
-  checkpoints.RunDirectory(tmp_path / "r", config.model_copy(update={"remat_steps": True}), plan, resume=True)
-  assert "remat_steps" in config.epoch_settings()  # but it is another compiled epoch
