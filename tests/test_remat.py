@@ -9,7 +9,7 @@ from train import checkpoints
 from train.config import TrainConfig
 from train.trainer import Trainer
 
-TINY = dict(batch_size=4, horizon=3, epochs=5, validation_size=4, solver_iterations=1)
+REMAT_RUN = dict(batch_size=4, horizon=3, epochs=5, validation_size=4, solver_iterations=1)
 
 
 def test_remat_steps_gives_the_same_gradient_from_less_stored_memory(tmp_path):
@@ -19,7 +19,7 @@ def test_remat_steps_gives_the_same_gradient_from_less_stored_memory(tmp_path):
   results = {}
   with jax.enable_x64(True):
     for remat in (False, True):
-      trainer = Trainer(plan, TrainConfig(**dict(TINY, remat_steps=remat)))
+      trainer = Trainer(plan, TrainConfig(**dict(REMAT_RUN, remat_steps=remat)))
       state = trainer.init_state()
       grad = jax.jit(jax.vmap(jax.value_and_grad(trainer._episode_loss, has_aux=True), in_axes=(None, None, 0)))
       compiled = grad.lower(state.params, state.normalizer, trainer.validation_states).compile()
@@ -33,7 +33,7 @@ def test_remat_steps_gives_the_same_gradient_from_less_stored_memory(tmp_path):
   assert max(np.abs(g).max() for g in jax.tree_util.tree_leaves(grads)) > 0
   assert temp_r < temp, (temp_r, temp)
   # How the gradient is computed is no part of what a run computes: a resume may switch it.
-  config = TrainConfig(**TINY)
+  config = TrainConfig(**REMAT_RUN)
   checkpoints.RunDirectory(tmp_path / "r", config, plan)
   checkpoints.RunDirectory(tmp_path / "r", config.model_copy(update={"remat_steps": True}), plan, resume=True)
   assert "remat_steps" in config.epoch_settings()  # but it is another compiled epoch
