@@ -144,6 +144,30 @@ def test_run_writes_every_output(tiny_run):
   assert (out / "plan.npz").is_file()
 
 
+def test_tiny_run_from_the_command_line(tiny_run, plan, capsys, tmp_path):
+  # `boxstep train` in this process, on TINY's settings and the same plan read back from a file: it gets
+  # tiny_run's trainer (train.trainer.get_trainer) and compiles nothing.
+  from boxstep.cli import main
+  from boxstep_brax import save_plan
+  plan_file = str(save_plan(plan, tmp_path / "plan.npz"))
+  out = tmp_path / "run"
+  settings = [a for key, value in TINY.items() for a in ("--set", f"{key}={value}")]
+  command = ["train", "--mode", "guided", "--plan", plan_file, "--out", str(out), "--no-progress", *settings]
+  rc = main(command)
+  cap = capsys.readouterr()
+  assert rc == 0, cap.err
+  assert "best validation loss" in cap.out and str(out / "checkpoints") in cap.out
+  assert json.loads((out / "config.json").read_text())["batch_size"] == 4
+  # Resumed, the summary's best is the whole run's (the first call's epochs included), as best/ holds it.
+  rc = main(command + ["--set", "epochs=7", "--resume"])
+  cap = capsys.readouterr()
+  assert rc == 0, cap.err
+  rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+  best, at = min((r["validation_loss"], r["epoch"]) for r in rows if "validation_loss" in r)
+  assert {r["epoch"] for r in rows} == set(range(7))
+  assert f"best validation loss {best:.4g} at epoch {at} (of the run's epochs 0-6)" in cap.out
+
+
 def test_training_lowers_the_guided_loss(tiny_run, plan):
   # The objective on the batches of the run's epochs (drawn again from the same keys, the DAgger ones with
   # the initial policy), before and after training. Over N = 4 steps most of eq. (1) is the goal distance,
@@ -296,7 +320,7 @@ def test_a_validation_rollout_chooses_the_best_checkpoint_by_final_error(tiny_ru
     trainer = get_trainer(plan, config)
     env, policy = trainer.env.unwrapped, networks.make_policy(params, normalizer)
     step = jax.jit(jax.vmap(lambda s: env.step(s, policy(s.obs))))
-    state = jax.vmap(env.reset_to)(trainer.validation_states)
+    state = jax.jit(jax.vmap(env.reset_to))(trainer.validation_states)  # op by op it took ~100 s
     for _ in range(config.validation_rollout_steps):
       state = step(state)
     error = np.linalg.norm(np.asarray(state.obs)[:, :2] - np.asarray(plan.task.goal_pose[:2]), axis=1)
@@ -397,7 +421,9 @@ def test_bad_config_is_refused_naming_the_key(overrides, match):
 
 # -- devices ----------------------------------------------------------------------------------------
 
-def test_two_host_devices_give_the_first_epoch_loss_of_one(tmp_path):
+def test_two_host_devices_give_the_first_epoch_loss_of_one(tiny_run, tmp_path):
+  # TINY's settings: the one-device epoch is then tiny_run's, loaded from the session's compilation cache
+  # (the device-count flag is not part of JAX's cache key), and only the two-device one compiles.
   script = textwrap.dedent("""
       import json, sys
       sys.path.insert(0, "tests")
@@ -406,7 +432,7 @@ def test_two_host_devices_give_the_first_epoch_loss_of_one(tmp_path):
       from train.config import TrainConfig
       from train.trainer import Trainer
       jax.config.update("jax_enable_x64", True)
-      cfg = TrainConfig(batch_size=4, horizon=4, epochs=1, validation_size=4, dagger_prob=0.0)
+      cfg = TrainConfig(**json.loads(sys.argv[1]))
       plan = step_plan()
       losses = []
       for devices in (jax.devices()[:1], jax.devices()[:2]):
@@ -416,8 +442,8 @@ def test_two_host_devices_give_the_first_epoch_loss_of_one(tmp_path):
       print(json.dumps({"n": jax.device_count(), "losses": losses}))
   """)
   env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
-  out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=900,
-                       cwd=os.path.dirname(os.path.dirname(__file__)))
+  out = subprocess.run([sys.executable, "-c", script, json.dumps(TINY)], capture_output=True, text=True, env=env,
+                       timeout=900, cwd=os.path.dirname(os.path.dirname(__file__)))
   assert out.returncode == 0, out.stderr[-2000:]
   result = json.loads(out.stdout.strip().splitlines()[-1])
   assert result["n"] == 2

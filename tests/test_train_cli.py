@@ -1,7 +1,7 @@
-"""`boxstep train` from the command line: a tiny run, and one clear line for each bad input."""
+"""`boxstep train` from the command line: one clear line for each bad input. (The tiny run from the command line
+is in test_train.py, beside the run whose compiled trainer it reuses.)"""
 
 import dataclasses
-import json
 
 import pytest
 
@@ -16,29 +16,9 @@ def plan_file(tmp_path_factory):
   return str(save_plan(step_plan(), tmp_path_factory.mktemp("plans") / "plan.npz"))
 
 
-TINY = ["--set", "batch_size=4", "--set", "horizon=4", "--set", "epochs=5", "--set", "validation_every=2",
-        "--set", "validation_size=4", "--set", "checkpoint_every=2", "--set", "learning_rate=0.01"]
-
-
 def run(capsys, *argv):
   rc = main(list(argv))
   return rc, capsys.readouterr()
-
-
-def test_tiny_run_from_the_command_line(capsys, plan_file, tmp_path):
-  out = tmp_path / "run"
-  rc, cap = run(capsys, "train", "--mode", "guided", "--plan", plan_file, "--out", str(out), "--no-progress", *TINY)
-  assert rc == 0, cap.err
-  assert "best validation loss" in cap.out and str(out / "checkpoints") in cap.out
-  assert json.loads((out / "config.json").read_text())["batch_size"] == 4
-  # Resumed, the summary's best is the whole run's (the first call's epochs included), as best/ holds it.
-  rc, cap = run(capsys, "train", "--mode", "guided", "--plan", plan_file, "--out", str(out), "--no-progress",
-                *TINY, "--set", "epochs=7", "--resume")
-  assert rc == 0, cap.err
-  rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
-  best, at = min((r["validation_loss"], r["epoch"]) for r in rows if "validation_loss" in r)
-  assert {r["epoch"] for r in rows} == set(range(7))
-  assert f"best validation loss {best:.4g} at epoch {at} (of the run's epochs 0-6)" in cap.out
 
 
 @pytest.mark.parametrize("extra,match", [
