@@ -11,7 +11,8 @@ epoch/baseline is the efficiency of everything the trainer adds to differentiabl
 An epoch is a DAgger epoch (probability ε) or a sampled one, and the two cost differently (a DAgger batch
 first rolls the policy out for |B|/R·stride steps): the epochs are timed one by one after the first (the
 compile), each kind's median is reported, and the epoch time is their ε-weighted mean, what a long run
-averages. `--epochs` must leave at least one of each kind (the kinds follow from the trainer's seed).
+averages. At least `--epochs` epochs are timed, more if one kind has none yet. Each row is appended to
+bench/results.jsonl as it is measured.
 `--remat 0 1` times the epoch without and with `jax.checkpoint` on each control step (TrainConfig.remat_steps);
 the baseline's rollout gets the same, so that each ratio compares like with like (rows of one |B| side by side
 give the cost of the recomputation). Each row also has the memory XLA plans for the compiled epoch and
@@ -56,7 +57,9 @@ def temp_bytes(compiled) -> int | None:
   return None if analysis is None else int(analysis.temp_size_in_bytes)
 
 
-def bench_one(plan, batch, horizon, repeats, float64, epochs=12, rollouts=1, stride=1, remat=False):
+def bench_one(plan, repeats, epochs, *, batch, horizon, float64, dagger_rollouts, dagger_stride, remat_steps):
+  """The row's figures for one setting (the keyword arguments, which main() records beside them)."""
+  rollouts, stride, remat = dagger_rollouts, dagger_stride, remat_steps
   from boxstep_brax.sampler import sample_states
   from train import networks
   from train.config import TrainConfig
@@ -69,9 +72,14 @@ def bench_one(plan, batch, horizon, repeats, float64, epochs=12, rollouts=1, str
   times = {True: [], False: []}
   t0 = time.perf_counter()
   # Compiled ahead of time (the first epoch's time still includes it) so that its memory plan can be read.
-  epoch_step = trainer.epoch_step.lower(state, np.int32(0)).compile()
-  for epoch in range(epochs + 1):
-    state, m = epoch_step(state, np.int32(epoch))
+  epoch_step = trainer.epoch_step.lower(state, 0).compile()  # a Python int, as the trainer passes
+  # At least `epochs` timed epochs, and more until each kind has one (which kind an epoch is, is random: a
+  # short sweep of one kind lost a GPU call's figures).
+  epoch = 0
+  while epoch <= epochs or not (times[True] and times[False]):
+    if epoch > 10 * epochs + 10:
+      raise SystemExit(f"{epoch} epochs and still all of one kind: is dagger_prob 0 or 1?")
+    state, m = epoch_step(state, epoch)
     jax.block_until_ready(m["loss"])
     t1 = time.perf_counter()
     if epoch == 0:
@@ -79,8 +87,7 @@ def bench_one(plan, batch, horizon, repeats, float64, epochs=12, rollouts=1, str
     else:
       times[bool(m["dagger"])].append(t1 - t0)
     t0 = t1
-  if not times[True] or not times[False]:
-    raise SystemExit(f"--epochs {epochs}: the timed epochs were all of one kind; time more epochs")
+    epoch += 1
   dagger_t, sampled_t = float(np.median(times[True])), float(np.median(times[False]))
   epoch_t = config.dagger_prob * dagger_t + (1 - config.dagger_prob) * sampled_t
 
@@ -110,8 +117,7 @@ def bench_one(plan, batch, horizon, repeats, float64, epochs=12, rollouts=1, str
   bare_first += bare_compile
   steps = batch * horizon
   return {
-      "batch": batch, "horizon": horizon, "float64": float64, "dagger_rollouts": rollouts, "dagger_stride": stride,
-      "remat_steps": remat, "epoch_temp_bytes": temp_bytes(epoch_step), "bare_temp_bytes": temp_bytes(bare_grad),
+      "epoch_temp_bytes": temp_bytes(epoch_step), "bare_temp_bytes": temp_bytes(bare_grad),
       "dagger_epoch_s": round(dagger_t, 4), "sampled_epoch_s": round(sampled_t, 4),
       "epochs_timed": {"dagger": len(times[True]), "sampled": len(times[False])},
       "epoch_env_steps_per_s": round(steps / epoch_t), "bare_grad_env_steps_per_s": round(steps / bare_t),
@@ -145,25 +151,23 @@ def main():
     from planners.cmgmp import plan_motion
     plan = plan_motion(seed=0).plan
   print(f"hardware: {hardware()}")
-  rows = []
   for b in args.batch:
     for r in args.dagger_rollouts:
       if b % r:
         raise SystemExit(f"--dagger-rollouts {r} must divide --batch {b}")
       for remat in args.remat:
+        setting = {"batch": b, "horizon": args.horizon, "float64": float64, "dagger_rollouts": r,
+                   "dagger_stride": args.dagger_stride, "remat_steps": bool(remat)}
         try:
-          row = bench_one(plan, b, args.horizon, args.repeats, float64, args.epochs, r, args.dagger_stride,
-                          bool(remat))
+          row = {**setting, **bench_one(plan, args.repeats, args.epochs, **setting)}
         except jax.errors.JaxRuntimeError as e:
           if "RESOURCE_EXHAUSTED" not in str(e):
             raise
-          row = {"batch": b, "horizon": args.horizon, "float64": float64, "dagger_rollouts": r,
-                 "dagger_stride": args.dagger_stride, "remat_steps": bool(remat),
-                 "error": "out of device memory: " + str(e).splitlines()[0][:300]}
+          row = {**setting, "error": "out of device memory: " + str(e).splitlines()[0][:300]}
         print(row, flush=True)
-        rows.append(row)
-  if not args.no_record:
-    append_result("bench/train_bench.py " + " ".join(sys.argv[1:]), {"runs": rows})
+        # One line a row, as it comes: a sweep cut off by a device call's time limit keeps what it measured.
+        if not args.no_record:
+          append_result("bench/train_bench.py " + " ".join(sys.argv[1:]), {"runs": [row]})
 
 
 if __name__ == "__main__":
