@@ -98,10 +98,11 @@ class TrainConfig(pydantic.BaseModel):
   float64: bool = True
   # True: `jax.checkpoint` on each control step of a training rollout, so the backward pass recomputes the
   # step's solver iterations from its start state instead of keeping them: the same gradient for less memory
-  # and twice the forward pass. For batches that do not fit on one card otherwise (an H200 ran out at
-  # |B| = 16384, N = 32); on 2 CPU cores the epoch was 1.16x faster with it as well (23x less memory;
-  # bench/train_bench.py --remat, bench/RESULTS.md). Off by default until a GPU measures it. A `--resume` may
-  # change it.
+  # and twice the forward pass. For batches that do not fit on one card otherwise: on an H200, |B| = 16384,
+  # N = 32 needed 107 GiB without it and 4.8 GB with it (0.97 of bare jax.grad); on 2 CPU cores the epoch was
+  # 1.16x faster with it as well (bench/train_bench.py --remat, bench/RESULTS.md). Off by default: |B| = 1024
+  # fits without it, and its compile takes longer (183 s against 149 s for the tiny test epoch on one core).
+  # A `--resume` may change it.
   remat_steps: bool = False
   # Validation on fixed G1 states every `validation_every` epochs.
   validation_every: int = pydantic.Field(10, ge=1)
