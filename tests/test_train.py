@@ -422,8 +422,8 @@ def test_bad_config_is_refused_naming_the_key(overrides, match):
 # -- devices ----------------------------------------------------------------------------------------
 
 def test_two_host_devices_give_the_first_epoch_loss_of_one(tiny_run, tmp_path):
-  # TINY's settings: the one-device epoch is then tiny_run's, loaded from the session's compilation cache
-  # (the device-count flag is not part of JAX's cache key), and only the two-device one compiles.
+  # TINY's settings, so that the one-device epoch is tiny_run's program and can load from the session's
+  # compilation cache (JAX leaves the device-count flag out of its cache key); the two-device one compiles.
   script = textwrap.dedent("""
       import json, sys
       sys.path.insert(0, "tests")
