@@ -11,6 +11,11 @@ With a `relocation_gate` > 0 (guided), the index does not advance past the last 
 until the box is within the gate of that target's box pose: where the policy's pivot lags the plan, the
 finger target waits on the box instead of leaving it (see `next_info`).
 
+With a `transit_finger_weight` f > 1 (guided, `transit_speed > 0`), the finger term's weight is f·w_mm at
+the targets of a transit (the plan's or an episode's own) and w_mm elsewhere: while the box target holds still,
+the finger term is the only one that says where to go, and at the paper's weights (w_oo = 25, w_mm = 2) a box
+held still by a finger pressing on it outweighs it (see `weighted_loss`).
+
 With `episode_transits` (guided, `transit_speed > 0`), an episode whose finger would have to pass through the
 box to reach its first target's contact starts with a transit of its own round the box
 (`guidance.episode_transit`): the box target holds the box where it started, the finger target travels at
@@ -59,8 +64,13 @@ class PlanRewardWrapper(Wrapper):
 
   def __init__(self, env: Env, plan: Plan | None = None, weights: LossWeights | None = None,
                guided: bool = True, transit_speed: float = 0.0, episode_transits: bool = False,
-               relocation_gate: float = 0.0):
+               relocation_gate: float = 0.0, transit_finger_weight: float = 1.0):
     super().__init__(env)
+    if not (math.isfinite(transit_finger_weight) and transit_finger_weight >= 1):
+      raise BoxstepError("PlanRewardWrapper: transit_finger_weight must be a finite number >= 1, got "
+                         f"{transit_finger_weight!r}")
+    if transit_finger_weight != 1 and not (guided and transit_speed > 0):
+      raise BoxstepError("PlanRewardWrapper: a transit finger weight needs guided mode and a transit_speed > 0")
     if not (math.isfinite(relocation_gate) and relocation_gate >= 0):
       raise BoxstepError(f"PlanRewardWrapper: relocation_gate must be a finite number >= 0, got {relocation_gate!r}")
     if relocation_gate > 0 and not guided:
@@ -83,7 +93,9 @@ class PlanRewardWrapper(Wrapper):
       # The last target before each relocation (before its transit, or before the jump): where the gate waits.
       before = in_transit[1:] & ~in_transit[:-1] if transit_speed > 0 else np.asarray(plan.relocation[1:], bool)
       gates = jp.asarray(np.append(before, False))
+      transit_rows = jp.asarray(in_transit)
     else:
+      transit_rows = None
       gates = None  # no plan, no relocations (a gate is refused above)
       if weights.w_mm > 0:
         raise BoxstepError("PlanRewardWrapper: unguided mode has no finger target; set w_mm = 0")
@@ -97,6 +109,8 @@ class PlanRewardWrapper(Wrapper):
     self.plan_configs = configs  # (N, 6) target configurations (box pose, finger pose); N = 1 unguided
     self.relocation_gate = float(relocation_gate)
     self._gates = gates
+    self.transit_finger_weight = float(transit_finger_weight)
+    self._transit_rows = transit_rows  # (N,) bool: the plan-table targets that lie on a relocation transit
     self._goal = jp.asarray(task.goal_pose)
 
   @property
@@ -123,8 +137,9 @@ class PlanRewardWrapper(Wrapper):
     next_state = self.env.step(state, action)
     info = dict(next_state.info, **self.next_info(state.info, state_vector(next_state.pipeline_state)))
     terms = self._terms(next_state, info)
-    metrics = dict(next_state.metrics, **self._metrics(terms))
-    return next_state.replace(reward=-weighted_sum(terms, self.weights), metrics=metrics, info=info)
+    total = self.weighted_loss(terms, info)
+    metrics = dict(next_state.metrics, **terms.as_metrics(), **{"loss/total": total})
+    return next_state.replace(reward=-total, metrics=metrics, info=info)
 
   def _start(self, state: State) -> State:
     x = state_vector(state.pipeline_state)
@@ -134,7 +149,7 @@ class PlanRewardWrapper(Wrapper):
       transit, steps = episode_transit(x, self.target(index), self.task, self.transit_speed)
       info.update({TRANSIT: transit, TRANSIT_STEPS: steps})
     terms = self._terms(state, info)
-    metrics = dict(state.metrics, **self._metrics(terms))
+    metrics = dict(state.metrics, **terms.as_metrics(), **{"loss/total": self.weighted_loss(terms, info)})
     return state.replace(reward=jp.zeros_like(state.reward), metrics=metrics, info=info)
 
   def next_info(self, info, x) -> dict:
@@ -153,6 +168,24 @@ class PlanRewardWrapper(Wrapper):
       index = jp.where(k > info[TRANSIT_STEPS], index, info[PLAN_INDEX])
     return {PLAN_INDEX: index, EPISODE_STEP: k}
 
+  def in_transit(self, info) -> jax.Array:
+    """Whether the state's target lies on a relocation transit: a plan-table transit row, or an episode's own
+    transit still under way. False without transits."""
+    if self._transit_rows is None or self.transit_speed == 0:
+      return jp.zeros((), bool)
+    on_table = self._transit_rows[info[PLAN_INDEX]]
+    if not self.episode_transits:
+      return on_table
+    return on_table | (info[EPISODE_STEP] < info[TRANSIT_STEPS])
+
+  def weighted_loss(self, terms, info) -> jax.Array:
+    """Eq. (1) from its terms, with the finger term weighted `transit_finger_weight` times more on a transit."""
+    total = weighted_sum(terms, self.weights)
+    if self.transit_finger_weight == 1:
+      return total
+    extra = (self.transit_finger_weight - 1) * self.weights.w_mm * terms.mm
+    return total + jp.where(self.in_transit(info), extra, 0.0)
+
   def current_target(self, info) -> jax.Array:
     """x_d of the state whose info this is: the plan's (or transit table's) target, or, during an episode's
     own transit, the box where it started and the finger on its way round."""
@@ -167,6 +200,3 @@ class PlanRewardWrapper(Wrapper):
   def _terms(self, state: State, info):
     x = state_vector(state.pipeline_state)
     return loss_terms(x, self.current_target(info), self._goal, self.weights, self.task)
-
-  def _metrics(self, terms) -> dict[str, jax.Array]:
-    return dict(terms.as_metrics(), **{"loss/total": weighted_sum(terms, self.weights)})

@@ -255,3 +255,59 @@ def test_the_trainer_env_takes_the_gate_from_the_config_in_guided_mode_only(plan
   # A run saved before the setting existed reads as no gate (what it trained with).
   old = TrainConfig.saved({k: v for k, v in guided.model_dump().items() if k != "relocation_gate"})
   assert old.relocation_gate == 0.0
+
+
+def test_the_transit_finger_weight_scales_the_finger_term_on_transits_only(plan, top_face_episode):
+  from boxstep_brax.env import BoxStepEnv
+  from boxstep_brax.loss import GUIDED, LossTerms, weighted_sum
+  from boxstep_brax.reward import EPISODE_STEP, PLAN_INDEX, TRANSIT_STEPS, PlanRewardWrapper
+
+  plain, x0, index, steps, infos, _ = top_face_episode
+  weighted = PlanRewardWrapper(BoxStepEnv(T, solver_iterations=1), plan, GUIDED, transit_speed=SPEED,
+                               episode_transits=True, transit_finger_weight=10.0)
+  terms = LossTerms(*(np.float64(v) for v in (0.3, 0.2, 0.1, 0.05, 0.02, 0.01)))
+  base = float(weighted_sum(terms, GUIDED))
+  boosted = base + 9.0 * GUIDED.w_mm * 0.1
+  _, in_transit = guidance_targets(plan, SPEED)
+  on_table, off_table = int(np.argmax(in_transit)), int(np.argmax(~in_transit))
+
+  def loss(wrapper, plan_index, episode_step=0, transit_steps=0):
+    info = {PLAN_INDEX: np.int32(plan_index), EPISODE_STEP: np.int32(episode_step),
+            TRANSIT_STEPS: np.int32(transit_steps)}
+    with jax.enable_x64(True):
+      return float(wrapper.weighted_loss(terms, info))
+
+  assert not in_transit[index]                       # the top-face episode's plan state is no transit row
+  assert loss(weighted, on_table) == pytest.approx(boosted)
+  assert loss(weighted, off_table) == pytest.approx(base)
+  assert loss(weighted, index, 0, steps) == pytest.approx(boosted)        # its own transit under way
+  assert loss(weighted, index, steps, steps) == pytest.approx(base)       # done: the plan's target
+  assert loss(plain, on_table) == pytest.approx(base)                     # the default weight: eq. (1)
+  with jax.enable_x64(True):
+    state = jax.jit(weighted.reset_to)(x0)
+  assert float(state.metrics["loss/total"]) == pytest.approx(float(weighted_sum(
+      LossTerms(*(state.metrics["loss/" + k] for k in LossTerms._fields)), GUIDED))
+      + 9.0 * GUIDED.w_mm * float(state.metrics["loss/mm"]))
+
+
+def test_a_bad_transit_finger_weight_is_refused_in_one_line(plan):
+  from boxstep_brax.env import BoxStepEnv
+  from boxstep_brax.errors import BoxstepError
+  from boxstep_brax.loss import GUIDED
+  from boxstep_brax.reward import PlanRewardWrapper
+  from train.config import TrainConfig
+  from train.trainer import make_env
+
+  env = BoxStepEnv(T, solver_iterations=1)
+  for bad in (0.5, float("nan"), float("inf")):
+    with pytest.raises(BoxstepError, match="transit_finger_weight"):
+      PlanRewardWrapper(env, plan, GUIDED, transit_speed=SPEED, transit_finger_weight=bad)
+  with pytest.raises(BoxstepError, match="needs guided mode and a transit_speed"):
+    PlanRewardWrapper(env, plan, GUIDED, transit_finger_weight=5.0)
+  with pytest.raises(BoxstepError, match="transit_finger_weight needs relocation_transit_speed"):
+    TrainConfig.create(overrides=["transit_finger_weight=5"])
+  guided = TrainConfig.create(overrides=["transit_finger_weight=5", "relocation_transit_speed=0.5",
+                                         "solver_iterations=1"])
+  with jax.enable_x64(True):
+    assert make_env(plan, guided).transit_finger_weight == 5.0
+    assert make_env(plan, guided.model_copy(update={"mode": "unguided"})).transit_finger_weight == 1.0

@@ -28,7 +28,8 @@ RUN_ONLY_FIELDS = frozenset({"epochs", "checkpoint_every", "keep_checkpoints", "
 SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0, "episode_transits": False,
                                       "validation_rollout_steps": 0, "relocation_gate": 0.0,
                                       "lr_warmup_epochs": 0, "hidden_sizes": (32, 16, 8),
-                                      "episode_grad_clip": 0.0, "remat_steps": False}
+                                      "episode_grad_clip": 0.0, "remat_steps": False,
+                                      "transit_finger_weight": 1.0}
 
 
 class TrainConfig(pydantic.BaseModel):
@@ -92,6 +93,11 @@ class TrainConfig(pydantic.BaseModel):
   # Off by default: warm-started from that policy, 1842 epochs with a gate of 0.05 ended no better than
   # without (1.433 against 1.424 m; results/cpu-2026-12-15, "Why the relocation is unlearnt").
   relocation_gate: float = pydantic.Field(0.0, ge=0.0, allow_inf_nan=False)
+  # With a transit speed: w_mm is multiplied by this at the targets of a transit (the plan's relocations, an
+  # episode's own), 1 (the paper's weights) elsewhere and by default. Why: on a transit the box target holds
+  # still and the finger term alone says where to go, and at w_oo = 25 against w_mm = 2 a finger pressing the
+  # box still on the step costs less than one that leaves it (reward.PlanRewardWrapper.weighted_loss).
+  transit_finger_weight: float = pydantic.Field(1.0, ge=1.0, allow_inf_nan=False)
   # Physics. float64 by default: in float32, MJX's gradients through a box landing on the floor with a
   # sideways velocity (as Algorithm 1's lifted samples do) come out NaN; in float64 they are finite.
   solver_iterations: int = pydantic.Field(6, ge=1)
@@ -173,6 +179,13 @@ class TrainConfig(pydantic.BaseModel):
                        "travels at)")
     return self
 
+  @pydantic.model_validator(mode="after")
+  def _transit_weight_needs_a_transit(self):
+    if self.transit_finger_weight != 1 and self.relocation_transit_speed <= 0:
+      raise ValueError("transit_finger_weight needs relocation_transit_speed > 0 (without transits there is "
+                       "no transit to weight)")
+    return self
+
   @classmethod
   def saved(cls, values: dict[str, Any]) -> "TrainConfig":
     """A run directory's config.json: a key it lacks takes the value that setting had before it existed
@@ -195,12 +208,13 @@ class TrainConfig(pydantic.BaseModel):
     """The settings an epoch computes from: trainers that agree on these share compiled functions. Left
     out: RUN_ONLY_FIELDS (but a cosine schedule decays over `epochs`, so it stays), the validation rollout's
     length (its own compiled function) and, in unguided mode, `guided_w_og`, `relocation_transit_speed`,
-    `episode_transits` and `relocation_gate`, which only the guided loss reads."""
+    `episode_transits`, `relocation_gate` and `transit_finger_weight`, which only the guided loss reads."""
     skip = set(RUN_ONLY_FIELDS) | {"validation_rollout_steps"}
     if self.lr_schedule == "cosine":
       skip.discard("epochs")
     if self.mode == "unguided":
-      skip.update({"guided_w_og", "relocation_transit_speed", "episode_transits", "relocation_gate"})
+      skip.update({"guided_w_og", "relocation_transit_speed", "episode_transits", "relocation_gate",
+                   "transit_finger_weight"})
     return {k: v for k, v in self.model_dump().items() if k not in skip}
 
   def to_json(self) -> str:

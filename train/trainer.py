@@ -67,7 +67,8 @@ def make_env(plan: Plan, config: TrainConfig) -> PlanRewardWrapper:
   return PlanRewardWrapper(env, plan, loss_weights(config), guided=config.mode == "guided",
                            transit_speed=config.relocation_transit_speed,
                            episode_transits=config.episode_transits and config.mode == "guided",
-                           relocation_gate=config.relocation_gate if config.mode == "guided" else 0.0)
+                           relocation_gate=config.relocation_gate if config.mode == "guided" else 0.0,
+                           transit_finger_weight=config.transit_finger_weight if config.mode == "guided" else 1.0)
 
 
 def make_optimizer(config: TrainConfig) -> optax.GradientTransformation:
