@@ -1,6 +1,6 @@
 """Probe: can the finger drag the box along the step from where guided policies stop, on the box's top face?
 
-  python bench/probes/ontop_drag.py [STEPS] [TORQUE_LIMIT]
+  python bench/probes/ontop_drag.py [STEPS] [TORQUE_LIMIT] [HOLD_GAIN]
 
 Coulomb's law says yes if the finger presses hard enough: finger-box friction is 1.0 and box-step friction
 0.5 (boxstep_brax/task.py), so a downward press F_z and a forward push F_x move the box without the finger
@@ -8,8 +8,8 @@ slipping when 0.5 (m g + F_z) < F_x < 1.0 F_z, i.e. for F_z > m g = 9.81 N, belo
 The policies press 10-14 N there (bench/probes/stuck_action_gradient.py). Pushing high on the box may tip
 it instead. This rolls the MJX env (K = 6, float64) out from a box resting on the step just past the edge
 with the finger on its top face, under constant forces over a grid of (F_x, F_z) and three finger positions
-along the top face, the finger's torque holding it from rolling (−0.05 N m s · ω, clipped at TORQUE_LIMIT,
-default the task's), and prints how far the box went, how much it turned, and whether the finger stayed on
+along the top face, the finger's torque holding it from rolling (−HOLD_GAIN · ω, default 0.05 N m s, clipped at
+TORQUE_LIMIT, default the task's), and prints how far the box went, how much it turned, and whether the finger stayed on
 the top face with the box. Forward only, no policy: it says what the physics allows a state-feedback policy
 to do there without the plan's relocation. The finger is a sphere on a hinge: friction on it turns it, and
 only the hinge torque keeps it from rolling, so the task's torque limit bounds what friction can carry
@@ -30,7 +30,7 @@ STEPS = int(sys.argv[1]) if len(sys.argv) > 1 else 50
 task = DEFAULT_TASK
 if len(sys.argv) > 2:
   task = dataclasses.replace(task, torque_limit=float(sys.argv[2]))
-HOLD = 0.05  # N m per rad/s
+HOLD = float(sys.argv[3]) if len(sys.argv) > 3 else 0.05  # N m per rad/s
 env = BoxStepEnv(task, solver_iterations=6, float64=True)
 box = np.array([task.step_x + task.box_half + 0.04, task.step_height + task.box_half, 0.0])
 offsets = [-0.2, 0.0, 0.2]                       # finger x on the top face, from the box centre
@@ -56,7 +56,7 @@ def final(x0, forces):
 out = np.asarray(final(jp.asarray(x0), jp.asarray(forces)))
 seconds = STEPS * task.control_dt
 print(f"box from x = {box[0]:.3f} on the step, {seconds:.2f} s of constant force, torque limit "
-      f"{task.torque_limit} N m (MJX, K = 6, float64)")
+      f"{task.torque_limit} N m, hold gain {HOLD} N m s (MJX, K = 6, float64)")
 print("finger u (m) | F_x (N) | F_z down (N) | box Δx (m) | box Δθ (rad) | finger on top, with the box")
 for (u, fx, fz), x in zip(grid, out):
   top = x[1] + task.box_half + task.finger_radius
