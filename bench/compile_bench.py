@@ -1,10 +1,11 @@
-"""Compile time of the training epoch: tracing, lowering and XLA compilation, per solver iteration count.
+"""Compile time of the training epoch: tracing, lowering and XLA compilation, per solver iteration count
+(and with and without `remat_steps`).
 
 Measured in one process for each K, from a built Trainer to a compiled `epoch_step` (the one function that
 serves DAgger and sampled epochs), and then the time to load the same executable from JAX's persistent
 compilation cache in a fresh process (what a resumed run, or a second run with the same settings, pays).
 
-  python bench/compile_bench.py [--solver-iterations 1 6] [--batch 4] [--horizon 4] [--float32]
+  python bench/compile_bench.py [--solver-iterations 1 6] [--remat 0 1] [--batch 4] [--horizon 4] [--float32]
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(Path(__file__).parent)]
 
 
-def measure(k: int, batch: int, horizon: int, float64: bool, plan_file: str | None) -> dict:
+def measure(k: int, batch: int, horizon: int, float64: bool, plan_file: str | None, remat: bool) -> dict:
   """In this process: seconds to trace, lower and compile the epoch function."""
   import jax
 
@@ -33,7 +34,7 @@ def measure(k: int, batch: int, horizon: int, float64: bool, plan_file: str | No
 
   plan = load_plan(plan_file) if plan_file else default_plan().plan
   config = TrainConfig(batch_size=batch, horizon=horizon, validation_size=batch, solver_iterations=k,
-                       float64=float64)
+                       float64=float64, remat_steps=remat)
   with jax.enable_x64(float64):
     trainer = Trainer(plan, config)
     state = trainer.init_state()
@@ -52,28 +53,32 @@ def measure(k: int, batch: int, horizon: int, float64: bool, plan_file: str | No
 def main() -> None:
   p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   p.add_argument("--solver-iterations", type=int, nargs="+", default=[1, 6])
+  p.add_argument("--remat", type=int, nargs="+", choices=[0, 1], default=[0],
+                 help="remat_steps settings to measure for each K (0 off, 1 on)")
   p.add_argument("--batch", type=int, default=4)
   p.add_argument("--horizon", type=int, default=4)
   p.add_argument("--float32", action="store_true")
   p.add_argument("--plan", help="plan file (default: plan seed 0 now)")
   p.add_argument("--child", type=int, help=argparse.SUPPRESS)
+  p.add_argument("--child-remat", type=int, default=0, help=argparse.SUPPRESS)
   args = p.parse_args()
   float64 = not args.float32
   if args.child is not None:
-    print(json.dumps(measure(args.child, args.batch, args.horizon, float64, args.plan)))
+    print(json.dumps(measure(args.child, args.batch, args.horizon, float64, args.plan,
+                             bool(args.child_remat))))
     return
 
   from bench_common import append_result, hardware
   rows = []
-  for k in args.solver_iterations:
+  for k, remat in ((k, r) for k in args.solver_iterations for r in args.remat):
     with tempfile.TemporaryDirectory() as cache:
       env = dict(os.environ, JAX_COMPILATION_CACHE_DIR=cache, JAX_PERSISTENT_CACHE_ENABLE_XLA_CACHES="none")
-      cmd = [sys.executable, __file__, "--child", str(k), "--batch", str(args.batch), "--horizon",
-             str(args.horizon)] + (["--float32"] if args.float32 else []) + (["--plan", args.plan] if args.plan else [])
+      cmd = [sys.executable, __file__, "--child", str(k), "--child-remat", str(remat), "--batch", str(args.batch),
+             "--horizon", str(args.horizon)] + (["--float32"] if args.float32 else []) + (["--plan", args.plan] if args.plan else [])
       # Fresh processes: the first compiles and fills the cache, the second loads from it.
       cold, warm = (json.loads(subprocess.run(cmd, env=env, cwd=ROOT, check=True, capture_output=True,
                                               text=True).stdout.strip().splitlines()[-1]) for _ in range(2))
-    rows.append({"solver_iterations": k, **cold, "cached_compile_s": warm["compile_s"]})
+    rows.append({"solver_iterations": k, "remat_steps": bool(remat), **cold, "cached_compile_s": warm["compile_s"]})
     print(json.dumps(rows[-1]), flush=True)
   command = "python bench/compile_bench.py " + " ".join(sys.argv[1:])
   append_result(command.strip(), {"batch": args.batch, "horizon": args.horizon, "float64": float64, "rows": rows})

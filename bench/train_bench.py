@@ -59,14 +59,14 @@ def temp_bytes(compiled) -> int | None:
 
 def bench_one(plan, repeats, epochs, *, batch, horizon, float64, dagger_rollouts, dagger_stride, remat_steps):
   """The row's figures for one setting (the keyword arguments, which main() records beside them)."""
-  rollouts, stride, remat = dagger_rollouts, dagger_stride, remat_steps
   from boxstep_brax.sampler import sample_states
   from train import networks
   from train.config import TrainConfig
   from train.trainer import Trainer
 
   config = TrainConfig(batch_size=batch, horizon=horizon, validation_size=min(batch, 32), float64=float64,
-                       dagger_rollouts=rollouts, dagger_stride=stride, remat_steps=remat)
+                       dagger_rollouts=dagger_rollouts, dagger_stride=dagger_stride,
+                       remat_steps=remat_steps)
   trainer = Trainer(plan, config)
   state = trainer.init_state()
   times = {True: [], False: []}
@@ -100,7 +100,7 @@ def bench_one(plan, repeats, epochs, *, batch, horizon, float64, dagger_rollouts
       def body(s, _):
         s = env.step(s, networks.apply_policy(params, s.obs))
         return s, jp.sum((s.obs[:2] - goal) ** 2) + 0.1 * jp.sum(s.obs[6:] ** 2)
-      if remat:
+      if remat_steps:
         body = jax.checkpoint(body, prevent_cse=False)
       return jp.mean(jax.lax.scan(body, env.reset_to(x0), None, length=horizon)[1])
     return jp.mean(jax.vmap(rollout)(states))

@@ -47,7 +47,7 @@ def test_press_depth_moves_targets_into_the_box(plan):
 def test_teleport_sets_finger_position_and_rest(plan):
   with jax.enable_x64(True):
     env = make_env(plan.task, 6, True)
-    # jitted: MJX op by op took ~60 s here
+    # jitted: MJX op by op took ~60 s here (a one-off timing, not a bench)
     state = jax.jit(env.reset_to)(jp.asarray(plan_targets(plan).start).at[9].set(0.3))
     moved = jax.jit(teleport_finger)(state, jp.array([-0.5, 0.6]))
   np.testing.assert_allclose(np.asarray(moved.pipeline_state.qpos[3:5]), [-0.5, 0.6])

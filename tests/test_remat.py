@@ -35,5 +35,10 @@ def test_remat_steps_gives_the_same_gradient_from_less_stored_memory(tmp_path):
   # How the gradient is computed is no part of what a run computes: a resume may switch it.
   config = TrainConfig(**REMAT_RUN)
   checkpoints.RunDirectory(tmp_path / "r", config, plan)
-  checkpoints.RunDirectory(tmp_path / "r", config.model_copy(update={"remat_steps": True}), plan, resume=True)
+  switched = config.model_copy(update={"remat_steps": not config.remat_steps})
+  checkpoints.RunDirectory(tmp_path / "r", switched, plan, resume=True)
   assert "remat_steps" in config.epoch_settings()  # but it is another compiled epoch
+  # On by default; a run saved before the setting existed stored its forward pass, and reads as such.
+  saved = config.model_dump()
+  del saved["remat_steps"]
+  assert config.remat_steps and TrainConfig.saved(saved).remat_steps is False

@@ -320,7 +320,8 @@ def test_a_validation_rollout_chooses_the_best_checkpoint_by_final_error(tiny_ru
     trainer = get_trainer(plan, config)
     env, policy = trainer.env.unwrapped, networks.make_policy(params, normalizer)
     step = jax.jit(jax.vmap(lambda s: env.step(s, policy(s.obs))))
-    state = jax.jit(jax.vmap(env.reset_to))(trainer.validation_states)  # op by op it took ~100 s
+    # Jitted: op by op it took ~100 s (a one-off timing, not a bench).
+    state = jax.jit(jax.vmap(env.reset_to))(trainer.validation_states)
     for _ in range(config.validation_rollout_steps):
       state = step(state)
     error = np.linalg.norm(np.asarray(state.obs)[:, :2] - np.asarray(plan.task.goal_pose[:2]), axis=1)

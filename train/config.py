@@ -97,19 +97,22 @@ class TrainConfig(pydantic.BaseModel):
   # episode's own), 1 (the paper's weights) elsewhere and by default. Why: on a transit the box target holds
   # still and the finger term alone says where to go, and at w_oo = 25 against w_mm = 2 a finger pressing the
   # box still on the step costs less than one that leaves it (reward.PlanRewardWrapper.weighted_loss).
+  # Off by default: on an H100 at |B| = 1024, warm-started from the pivoting policy, 3 and 10 gave no relocation
+  # on the step in ~240 epochs and less stable runs than 1 (results/gpu-h100-2026-12-16-transit-weight).
   transit_finger_weight: float = pydantic.Field(1.0, ge=1.0, allow_inf_nan=False)
   # Physics. float64 by default: in float32, MJX's gradients through a box landing on the floor with a
   # sideways velocity (as Algorithm 1's lifted samples do) come out NaN; in float64 they are finite.
   solver_iterations: int = pydantic.Field(6, ge=1)
   float64: bool = True
-  # True: `jax.checkpoint` on each control step of a training rollout, so the backward pass recomputes the
-  # step's solver iterations from its start state instead of keeping them: the same gradient for less memory
-  # and twice the forward pass. For batches that do not fit on one card otherwise: on an H200, |B| = 16384,
-  # N = 32 needed 107 GiB without it and 4.8 GB with it (0.97 of bare jax.grad); on 2 CPU cores the epoch was
-  # 1.16x faster with it as well (bench/train_bench.py --remat, bench/RESULTS.md). Off by default: |B| = 1024
-  # fits without it, and its compile takes longer (183 s against 149 s for the tiny test epoch on one core).
-  # A `--resume` may change it.
-  remat_steps: bool = False
+  # True (the default): `jax.checkpoint` on each control step of a training rollout, so the backward pass
+  # recomputes the step's solver iterations from its start state instead of keeping them: the same gradient
+  # (tests/test_remat.py) for less memory and twice the forward pass, which costs less than storing the
+  # intermediates. Measured with it against without (bench/RESULTS.md): on 2 CPU cores a 1.16x faster epoch at
+  # |B| = 64 with 23x less memory, and a compile as long (112-139 s with it, 130-135 s without, two runs each
+  # of bench/compile_bench.py on one core); on an H100 at |B| = 8192, N = 32, 2 % faster with 24x less memory; on an H200 |B| = 16384 runs with
+  # it (4.8 GB) and not without (107 GiB). False: the stored forward pass (the default until session 12; a run
+  # saved before the setting existed reads as False). A `--resume` may change it.
+  remat_steps: bool = True
   # Validation on fixed G1 states every `validation_every` epochs.
   validation_every: int = pydantic.Field(10, ge=1)
   validation_size: int = pydantic.Field(32, ge=1)
