@@ -74,7 +74,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as cache:
       env = dict(os.environ, JAX_COMPILATION_CACHE_DIR=cache, JAX_PERSISTENT_CACHE_ENABLE_XLA_CACHES="none")
       cmd = [sys.executable, __file__, "--child", str(k), "--child-remat", str(remat), "--batch", str(args.batch),
-             "--horizon", str(args.horizon)] + (["--float32"] if args.float32 else []) + (["--plan", args.plan] if args.plan else [])
+             "--horizon", str(args.horizon)] + (["--float32"] if args.float32 else [])
+      cmd += ["--plan", args.plan] if args.plan else []
       # Fresh processes: the first compiles and fills the cache, the second loads from it.
       cold, warm = (json.loads(subprocess.run(cmd, env=env, cwd=ROOT, check=True, capture_output=True,
                                               text=True).stdout.strip().splitlines()[-1]) for _ in range(2))

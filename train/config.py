@@ -108,10 +108,11 @@ class TrainConfig(pydantic.BaseModel):
   # recomputes the step's solver iterations from its start state instead of keeping them: the same gradient
   # (tests/test_remat.py) for less memory and twice the forward pass, which costs less than storing the
   # intermediates. Measured with it against without (bench/RESULTS.md): on 2 CPU cores a 1.16x faster epoch at
-  # |B| = 64 with 23x less memory, and a compile as long (112-139 s with it, 130-135 s without, two runs each
-  # of bench/compile_bench.py on one core); on an H100 at |B| = 8192, N = 32, 2 % faster with 24x less memory; on an H200 |B| = 16384 runs with
-  # it (4.8 GB) and not without (107 GiB). False: the stored forward pass (the default until session 12; a run
-  # saved before the setting existed reads as False). A `--resume` may change it.
+  # |B| = 64 with 23x less memory, a compile as long (112-139 s with it, 130-135 s without, two runs each of
+  # bench/compile_bench.py on one core) and the main job 2 % faster; on an H100 at |B| = 8192, N = 32, 2 %
+  # faster with 24x less memory; on an H200 |B| = 16384 runs with it (4.8 GB) and not without (107 GiB).
+  # False: the stored forward pass (the default until session 12; a run saved before the setting existed
+  # reads as False). A `--resume` may change it.
   remat_steps: bool = True
   # Validation on fixed G1 states every `validation_every` epochs.
   validation_every: int = pydantic.Field(10, ge=1)
