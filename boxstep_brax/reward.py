@@ -171,12 +171,14 @@ class PlanRewardWrapper(Wrapper):
   def in_transit(self, info) -> jax.Array:
     """Whether the state's target lies on a relocation transit: a plan-table transit row, or an episode's own
     transit still under way. False without transits."""
-    if self._transit_rows is None or self.transit_speed == 0:
+    if self._transit_rows is None:  # unguided: no plan, no transits
       return jp.zeros((), bool)
     on_table = self._transit_rows[info[PLAN_INDEX]]
-    if not self.episode_transits:
-      return on_table
-    return on_table | (info[EPISODE_STEP] < info[TRANSIT_STEPS])
+    return on_table | self._own_transit_under_way(info) if self.episode_transits else on_table
+
+  @staticmethod
+  def _own_transit_under_way(info) -> jax.Array:
+    return info[EPISODE_STEP] < info[TRANSIT_STEPS]
 
   def weighted_loss(self, terms, info) -> jax.Array:
     """Eq. (1) from its terms, with the finger term weighted `transit_finger_weight` times more on a transit."""
@@ -195,7 +197,7 @@ class PlanRewardWrapper(Wrapper):
     k, steps, transit = info[EPISODE_STEP], info[TRANSIT_STEPS], info[TRANSIT]
     finger = path_point(transit, transit.length * jp.minimum(k / jp.maximum(steps, 1), 1.0))
     moving = jp.concatenate([transit.box, finger, table[5:6]])
-    return jp.where(k < steps, moving, table)
+    return jp.where(self._own_transit_under_way(info), moving, table)
 
   def _terms(self, state: State, info):
     x = state_vector(state.pipeline_state)

@@ -15,8 +15,8 @@ to do there without the plan's relocation. The finger is a sphere on a hinge: fr
 only the hinge torque keeps it from rolling, so the task's torque limit bounds what friction can carry
 (0.02 N m / 0.05 m = 0.4 N at rest).
 """
+import argparse
 import dataclasses
-import sys
 
 import jax
 import jax.numpy as jp
@@ -26,11 +26,13 @@ jax.config.update("jax_enable_x64", True)
 from boxstep_brax.env import BoxStepEnv, run_policy  # noqa: E402
 from boxstep_brax.task import DEFAULT_TASK  # noqa: E402
 
-STEPS = int(sys.argv[1]) if len(sys.argv) > 1 else 50
-task = DEFAULT_TASK
-if len(sys.argv) > 2:
-  task = dataclasses.replace(task, torque_limit=float(sys.argv[2]))
-HOLD = float(sys.argv[3]) if len(sys.argv) > 3 else 0.05  # N m per rad/s
+parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+parser.add_argument("steps", nargs="?", type=int, default=50, help="control steps of constant force")
+parser.add_argument("torque_limit", nargs="?", type=float, default=DEFAULT_TASK.torque_limit, help="N m")
+parser.add_argument("hold_gain", nargs="?", type=float, default=0.05, help="N m per rad/s")
+args = parser.parse_args()
+STEPS, HOLD = args.steps, args.hold_gain
+task = dataclasses.replace(DEFAULT_TASK, torque_limit=args.torque_limit)
 env = BoxStepEnv(task, solver_iterations=6, float64=True)
 box = np.array([task.step_x + task.box_half + 0.04, task.step_height + task.box_half, 0.0])
 offsets = [-0.2, 0.0, 0.2]                       # finger x on the top face, from the box centre
