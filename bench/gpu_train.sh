@@ -5,17 +5,18 @@
 # Here, first: ../shared/tools/device-wheels.sh pydantic==2.14.4 pydantic-core==2.50.5 annotated-types==0.8.0 \
 #   typing-inspection==0.4.5 qpsolvers==4.13.0 clarabel==0.11.1
 # Then a device call carrying .whl and .gpu_carry (made by unpacking the last call's files, see below):
-#   [TRAIN_TIMEOUT_S=480] [PLAN_SEED=S | PLAN=FILE] [INIT_FROM=RUN] [ENV_BENCH_S=SECONDS] \
+#   [TRAIN_TIMEOUT_S=480] [PLAN_SEED=S | PLAN=FILE [TASK=FILE]] [INIT_FROM=RUN] [ENV_BENCH_S=SECONDS] \
 #   bash bench/gpu_train.sh MODE NAME TIME_BUDGET_S EPISODES [KEY=VALUE ...]
 # It trains `boxstep train --mode MODE --out runs/NAME` at the paper scale's settings plus the KEY=VALUE
 # overrides, for TIME_BUDGET_S seconds (compilation included), then `boxstep eval` on EPISODES G1 states.
 # $OUT receives (at most 8 files come back): gpu.txt, train.log, eval_best.json, eval_latest.json,
 # NAME.tgz (the run directory) and jax_cache.tgz (the persistent compilation cache). Put the last two into
 # .gpu_carry/ (ignored by git) and the next call with the same NAME resumes the run and skips the compiles
-# its cache holds (same card kind and jax version only). PLAN (a carried plan file) replaces planning;
-# INIT_FROM (a carried run directory) starts a new run from that run's best policy (`boxstep train --init-from`).
-# Status: run end to end (and resumed) on CPU with tiny overrides, and once on an H100 (2026-12-15,
-# results/gpu-h100-2026-12-15/episode_transits_from_scratch); PLAN and INIT_FROM not yet run on a device.
+# its cache holds (same card kind and jax version only). PLAN (a carried plan file) replaces planning, and
+# TASK (a task spec JSON) is the task that plan was made for if it is not the built-in one (`boxstep train
+# --task`); INIT_FROM (a carried run directory) starts a new run from that run's best policy (`boxstep train
+# --init-from`). Status: run end to end (and resumed) on CPU with tiny overrides, and on H100s (2026-12-15 and
+# -16: results/gpu-h100-2026-12-16*, with PLAN and INIT_FROM).
 set -o pipefail
 mode=$1 name=$2 budget=$3 episodes=$4
 shift 4
@@ -37,12 +38,14 @@ python3 -c "import json; from eval.scales import get_scale; print(json.dumps(get
 read -r scale_seed plan_tries < <(python3 -c "from eval.scales import get_scale; s = get_scale('paper'); \
 print(s['plan_seed'], s['plan_tries'])") || exit
 plan_seed=${PLAN_SEED:-$scale_seed}
+task=()
+[ -n "$TASK" ] && task=(--task "$TASK")
 sets=(--config /tmp/paper_train.json --set checkpoint_every=25 --set "time_budget_s=$budget")
 for kv in "$@"; do sets+=(--set "$kv"); done
 start=$(date +%s)
 [ -f "$plan" ] || python3 -m boxstep.cli plan --seed "$plan_seed" --tries "$plan_tries" --out "$plan" | tail -2
 timeout -s INT "${TRAIN_TIMEOUT_S:-480}" python3 -m boxstep.cli train --mode "$mode" --plan "$plan" --out "runs/$name" --no-progress \
-  "${sets[@]}" "${resume[@]}" 2>&1 | grep -v -i -E "warn|warp" | tee "$OUT/train.log"
+  "${task[@]}" "${sets[@]}" "${resume[@]}" 2>&1 | grep -v -i -E "warn|warp" | tee "$OUT/train.log"
 echo "train rc ${PIPESTATUS[0]}, $(( $(date +%s) - start )) s" | tee -a "$OUT/train.log"
 for ck in best latest; do
   python3 -m boxstep.cli eval --run "runs/$name" --checkpoint $ck --episodes "$episodes" \

@@ -27,6 +27,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from pathlib import Path
 from typing import Any
 
 from boxstep_brax.errors import TaskSpecError
@@ -103,6 +104,24 @@ class TaskSpec:
     if unknown:
       raise TaskSpecError(f"task spec: unknown field(s) {', '.join(unknown)}")
     return cls(**d)
+
+
+def load_task_file(path: str | Path | None, flag: str = "--task") -> TaskSpec:
+  """The task spec in a JSON file (as `boxstep info --json` prints it), or the built-in task for None."""
+  if path is None:
+    return DEFAULT_TASK
+  try:
+    data = json.loads(Path(path).read_text())
+  except OSError as e:
+    raise TaskSpecError(f"{flag} {path}: cannot read ({e.strerror})") from None
+  except json.JSONDecodeError as e:
+    raise TaskSpecError(f"{flag} {path}: not valid JSON ({e})") from None
+  if not isinstance(data, dict):
+    raise TaskSpecError(f"{flag} {path}: must hold a JSON object")
+  try:
+    return TaskSpec.from_dict(data)
+  except (TypeError, TaskSpecError) as e:
+    raise TaskSpecError(f"{flag} {path}: {e}") from None
 
 
 def _validate(t: TaskSpec) -> None:

@@ -7,7 +7,6 @@ Exit status: 0 success; 1 no plan found within the sample budget, or a checked p
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -33,25 +32,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
   p.add_argument("--force", action="store_true", help="overwrite existing output files")
   p.add_argument("--check", metavar="FILE", help="only check an existing plan file and report problems")
   p.add_argument("--no-progress", action="store_true", help="no progress bar")
-
-
-def _load_task(path: str | None):
-  from boxstep_brax.task import DEFAULT_TASK, TaskSpec
-
-  if path is None:
-    return DEFAULT_TASK
-  try:
-    data = json.loads(Path(path).read_text())
-  except OSError as e:
-    raise BoxstepError(f"--task {path}: cannot read ({e.strerror})") from None
-  except json.JSONDecodeError as e:
-    raise BoxstepError(f"--task {path}: not valid JSON ({e})") from None
-  if not isinstance(data, dict):
-    raise BoxstepError(f"--task {path}: must hold a JSON object")
-  try:
-    return TaskSpec.from_dict(data)
-  except TypeError as e:
-    raise BoxstepError(f"--task {path}: {e}") from None
 
 
 def _writable_target(path: Path, force: bool) -> None:
@@ -80,6 +60,7 @@ def run(args) -> int:
   if args.check:
     return _check_file(args.check)
 
+  from boxstep_brax.task import load_task_file
   from planners.params import PlannerParams
   from planners.rrt import check_task_plannable
 
@@ -95,7 +76,7 @@ def run(args) -> int:
   picture = out.with_suffix(".png")
   _writable_target(out, args.force)
   _writable_target(picture, args.force)
-  task = _load_task(args.task)
+  task = load_task_file(args.task)
   check_task_plannable(task)
   params = PlannerParams(max_samples=args.max_samples)
 

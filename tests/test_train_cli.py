@@ -45,6 +45,26 @@ def test_plan_for_another_task_is_refused(capsys, tmp_path):
   assert rc == 2 and "another task spec" in cap.err and "floor_friction" in cap.err
 
 
+def test_plan_for_another_task_is_taken_with_its_task_file(capsys, plan_file, tmp_path):
+  other = dataclasses.replace(DEFAULT_TASK, finger_friction=0.3)
+  path = save_plan(step_plan(other), tmp_path / "other.npz")
+  task_file = tmp_path / "task.json"
+  task_file.write_text(other.to_json())
+  out = tmp_path / "taken"
+  out.mkdir()
+  (out / "notes.txt").write_text("mine")
+  # With the plan's own task the task check passes: the run directory is what refuses it, later.
+  rc, cap = run(capsys, "train", "--plan", str(path), "--task", str(task_file), "--out", str(out))
+  assert rc == 2 and "already exists" in cap.err
+  rc, cap = run(capsys, "train", "--plan", plan_file, "--task", str(task_file), "--out", str(tmp_path / "r"))
+  assert rc == 2 and "another task spec" in cap.err and "finger_friction" in cap.err and "--task" not in cap.err
+  rc, cap = run(capsys, "train", "--plan", str(path), "--out", str(tmp_path / "r"))
+  assert rc == 2 and "finger_friction" in cap.err and "--task JSON" in cap.err
+  rc, cap = run(capsys, "train", "--plan", str(path), "--task", str(tmp_path / "none.json"), "--out", str(out))
+  assert rc == 2 and "cannot read" in cap.err and len(cap.err.strip().splitlines()) == 1
+  assert not (tmp_path / "r").exists() and sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+
+
 def test_missing_plan_is_refused(capsys, tmp_path):
   rc, cap = run(capsys, "train", "--plan", str(tmp_path / "none.npz"), "--out", str(tmp_path / "r"))
   assert rc == 2 and "no such plan file" in cap.err

@@ -22,13 +22,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                       "the settings, plan and epochs are this run's own)")
   p.add_argument("--init-checkpoint", default="best", metavar="WHICH",
                  help="with --init-from: best (default), latest or an epoch number")
+  p.add_argument("--task", metavar="JSON",
+                 help="the task spec the plan was made for, as a JSON file (`boxstep plan --task`; default: the "
+                      "built-in task); a plan for another task is refused")
   p.add_argument("--no-progress", action="store_true", help="no progress bar (one line every 10 epochs)")
 
 
 def run(args) -> int:
   from boxstep_brax.errors import BoxstepError
   from boxstep_brax.plan import check_plan_task, load_plan
-  from boxstep_brax.task import DEFAULT_TASK
+  from boxstep_brax.task import load_task_file
   from train.config import TrainConfig
 
   if args.init_from and args.resume:
@@ -42,8 +45,13 @@ def run(args) -> int:
     # A bad source, or one whose policy this config cannot take: one line before anything is printed (train()
     # reads it again, ms, as every warm start does).
     read_init_source(config, args.init_from, args.init_checkpoint)
+  task = load_task_file(args.task)
   plan = load_plan(args.plan)
-  check_plan_task(plan, DEFAULT_TASK, where=args.plan)
+  try:
+    check_plan_task(plan, task, where=args.plan)
+  except BoxstepError as e:
+    hint = "" if args.task else "; pass the task spec it was planned for with --task JSON"
+    raise type(e)(f"{e}{hint}") from None
   out = Path(args.out)
   # An existing run without --resume, or --resume without a run, is refused by RunDirectory before
   # anything compiles; only the writability of a new run is checked here.
