@@ -3,7 +3,11 @@
 Sampling regions (section 4.3, "Partitioning G" in 5.1). G is the convex hull of the plan's box positions
 projected on the ground plane; the world is planar (y ≡ 0), so G is the interval [min_k x_o,k, max_k x_o,k].
 G1 is the part of G where the box stands wholly on the floor before the riser (x_o ≤ step_x − a), G2 the part
-where it stands wholly on the step top (step_x + a ≤ x_o ≤ step_end − a), a the box half side.
+where it stands wholly on the step top (step_x + a ≤ x_o ≤ step_end − a), a the box half side. With
+`g2_overhang`, G2 starts at the riser instead (step_x ≤ x_o): boxes whose centre is over the step top and whose
+rear overhangs the floor, which is where a plan's roll over the edge leaves the box (x_o ≈ 1.05 on the default
+task) and where its finger relocation happens; the whole-box G2 never samples them. G1 and G2 then meet at the
+riser but for the band step_x − a < x_o < step_x, where no box can rest on the floor.
 
 One sample (Algorithm 1):
 - x_o ~ U(region); z_o = resting height + U[0, ε] with ε = `SamplerConfig.lift_max` (default: the task's
@@ -67,8 +71,9 @@ class SamplingRegions:
     return (x_o >= lo) & (x_o <= hi)
 
 
-def sampling_regions(plan: Plan, task: TaskSpec | None = None) -> SamplingRegions:
-  """G, G1, G2 from a plan's box positions; a plan that cannot define one of them raises `BoxstepError`."""
+def sampling_regions(plan: Plan, task: TaskSpec | None = None, g2_overhang: bool = False) -> SamplingRegions:
+  """G, G1, G2 from a plan's box positions (G2 from the riser with `g2_overhang`); a plan that cannot define
+  one of them raises `BoxstepError`."""
   task = plan.task if task is None else task
   a = task.box_half
   x = np.asarray(plan.box, dtype=float)[:, 0]
@@ -81,9 +86,10 @@ def sampling_regions(plan: Plan, task: TaskSpec | None = None) -> SamplingRegion
     raise BoxstepError(f"plan: the box is never wholly on the floor before the step (needs x_o <= "
                        f"step_x - box_half = {task.step_x - a:.4g}; plan x_o spans [{g[0]:.4g}, {g[1]:.4g}]), "
                        "so the sampling region G1 is empty")
-  g2 = (max(g[0], task.step_x + a), min(g[1], task.step_end - a))
+  g2_start = task.step_x if g2_overhang else task.step_x + a
+  g2 = (max(g[0], g2_start), min(g[1], task.step_end - a))
   if g2[1] - g2[0] < MIN_REGION_WIDTH:
-    raise BoxstepError(f"plan: the box never stands wholly on the step (needs x_o in [{task.step_x + a:.4g}, "
+    raise BoxstepError(f"plan: the box never stands on the step (needs x_o in [{g2_start:.4g}, "
                        f"{task.step_end - a:.4g}]; plan x_o spans [{g[0]:.4g}, {g[1]:.4g}]), so the sampling "
                        "region G2 is empty")
   return SamplingRegions(G=g, G1=g1, G2=g2)

@@ -33,6 +33,19 @@ def test_regions_of_the_step_plan(regions):
   assert regions.G2 == pytest.approx((T.step_x + A, T.goal_pose[0]))
 
 
+def test_g2_overhang_starts_at_the_riser_and_its_overhanging_boxes_rest_on_the_step(regions):
+  wide = sampling_regions(step_plan(), g2_overhang=True)
+  assert wide.G2 == pytest.approx((T.step_x, T.goal_pose[0]))
+  assert (wide.G, wide.G1) == (regions.G, regions.G1)
+  x = np.asarray(sample_states(jax.random.PRNGKey(3), wide, T, "G2", 512))
+  check_states(x, wide.G2)
+  over = x[:, 0] < T.step_x + A  # the rear overhangs the floor
+  assert 0.05 < over.mean() < 0.3
+  assert np.all(x[over, 1] >= T.step_height + A - TOL)  # on the step top, not down on the floor
+  side = x[over, 3] < x[over, 0] - A
+  assert 0.2 < side.mean() < 0.8  # the finger behind the box (in the air past the riser) or on its top
+
+
 def box_corners(x):
   """(n, 4, 2) world corners of each state's box."""
   body = np.array([[-A, -A], [A, -A], [A, A], [-A, A]])

@@ -452,6 +452,15 @@ def test_two_host_devices_give_the_first_epoch_loss_of_one(tiny_run, tmp_path):
   assert np.isfinite(one) and two == pytest.approx(one, rel=1e-9)
 
 
+def test_g2_overhang_reaches_the_trainers_regions(plan):
+  with jax.enable_x64(True):
+    narrow = Trainer(plan, TrainConfig(**TINY)).regions
+    wide = Trainer(plan, TrainConfig(**dict(TINY, g2_overhang=True))).regions
+  assert narrow.G2[0] == pytest.approx(plan.task.step_x + plan.task.box_half)
+  assert wide.G2[0] == pytest.approx(plan.task.step_x)
+  assert (wide.G, wide.G1, wide.G2[1]) == (narrow.G, narrow.G1, narrow.G2[1])
+
+
 @pytest.mark.parametrize("p_top", [0.0, 1.0])
 def test_top_contact_prob_decides_where_the_finger_starts_on_the_step(plan, p_top):
   from boxstep_brax.sampler import sampling_regions

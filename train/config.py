@@ -29,7 +29,7 @@ SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0, "episode_
                                       "validation_rollout_steps": 0, "relocation_gate": 0.0,
                                       "lr_warmup_epochs": 0, "hidden_sizes": (32, 16, 8),
                                       "episode_grad_clip": 0.0, "remat_steps": False,
-                                      "transit_finger_weight": 1.0}
+                                      "transit_finger_weight": 1.0, "g2_overhang": False}
 
 
 class TrainConfig(pydantic.BaseModel):
@@ -51,6 +51,11 @@ class TrainConfig(pydantic.BaseModel):
   # (paper 5.1 allows both; 0.5 weighs them alike). A top-face sample's nearest plan state is on the push
   # along the step, whose finger target is behind the box: boxstep_brax/guidance.py says why that hurts.
   top_contact_prob: float = pydantic.Field(0.5, ge=0.0, le=1.0)
+  # Algorithm 1's G2 from the riser (step_x ≤ x_o) instead of from the first box position wholly on the step
+  # (step_x + a): the boxes whose rear still overhangs the floor, where the plan's roll leaves the box and its
+  # finger relocates (boxstep_brax/sampler.py). Off by default, the reading of every run before it; the paper
+  # "partitions" G into G1 and G2 without saying where.
+  g2_overhang: bool = False
   learning_rate: float = pydantic.Field(1e-3, gt=0.0)
   lr_schedule: Literal["constant", "cosine"] = "constant"
   # > 0: the learning rate ramps linearly from 0 over this many epochs first (then the schedule above,
