@@ -44,6 +44,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                  help="preset: test (CI smoke test, ~5 min), quick (CPU, ~10 min), cpu (CPU, ~2 h), paper (GPU); "
                       "default quick")
   p.add_argument("--seeds", type=int, help="training seeds per mode (default: the scale's)")
+  p.add_argument("--task", metavar="JSON", help="task spec as a JSON file, planned for, trained and evaluated on "
+                 "(default: the built-in task; `boxstep info --json` prints it)")
   p.add_argument("--out", required=True, help="results directory to create (must not exist or be empty)")
   p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                  help="override a training config key of the scale, for both modes (repeatable), e.g. "
@@ -144,6 +146,8 @@ def _command(args) -> str:
   parts = ["boxstep", "reproduce", "--scale", args.scale]
   if args.seeds is not None:
     parts += ["--seeds", str(args.seeds)]
+  if args.task is not None:
+    parts += ["--task", str(args.task)]
   parts += ["--out", str(args.out)]
   for item in args.set:
     parts += ["--set", item]
@@ -164,9 +168,16 @@ def run(args) -> int:
   # Validated before anything is written; the effective settings replace the preset's in the record.
   scale["train"] = TrainConfig.create(overrides=args.set, **scale["train"]).model_dump(
       include=set(scale["train"]) | set_keys)
+  from boxstep_brax.task import load_task_file
+  from planners.rrt import check_task_plannable
+  task = load_task_file(args.task)
+  check_task_plannable(task)
   out = Path(args.out)
   check_out(out, args.resume)
   earlier = _read_record(out / "reproduce.json") if args.resume else None
+  if args.resume:
+    from boxstep_brax.plan import check_plan_task, load_plan
+    check_plan_task(load_plan(out / "plan.npz"), task, where=f"--resume: {out / 'plan.npz'}")
   if earlier is not None and (earlier.get("scale", {}).get("name"), earlier.get("scale", {}).get("seeds")) != (
       scale["name"], scale["seeds"]):
     raise BoxstepError(f"--resume: {out} holds a reproduce at scale {earlier['scale'].get('name')!r} with "
@@ -203,7 +214,7 @@ def run(args) -> int:
     seeds = list(range(scale["plan_seed"], scale["plan_seed"] + scale["plan_tries"]))
     stages.start("plan", f"planning with CMGMP (seeds {seeds[0]}-{seeds[-1]}, the fewest relocations kept)")
     from planners.cmgmp import plan_fewest_relocations
-    outcome, _ = plan_fewest_relocations(seeds=seeds)
+    outcome, _ = plan_fewest_relocations(task, seeds=seeds)
     if not outcome.found:
       raise BoxstepError(f"CMGMP found no plan with seeds {seeds[0]}-{seeds[-1]} (best of seed {seeds[0]}: "
                          f"{outcome.best_distance():.3f} m from the goal)")

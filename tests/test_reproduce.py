@@ -4,12 +4,14 @@ The guided run's trainer compile is shared with tests/test_eval.py's fixture (sa
 when both run in one session.
 """
 
+import dataclasses
 import json
 import shutil
 
 import pytest
 
 from boxstep.cli import main
+from boxstep_brax import DEFAULT_TASK
 from eval.reproduce import PAPER
 from eval.scales import SCALES, get_scale
 
@@ -86,6 +88,23 @@ def test_resume_refuses_what_it_cannot_continue(results, tmp_path, capsys, extra
   assert main(["reproduce", "--scale", "test", "--out", str(out), "--resume", *extra]) == 2
   err = capsys.readouterr().err.strip().splitlines()
   assert len(err) == 1 and words in err[0]
+
+
+def test_resume_refuses_another_task_and_a_bad_task_file(results, tmp_path, capsys):
+  out = tmp_path / "r"
+  shutil.copytree(results, out)
+  before = sorted((p, p.stat().st_mtime_ns) for p in out.rglob("*"))
+  task_file = tmp_path / "task.json"
+  task_file.write_text(dataclasses.replace(DEFAULT_TASK, finger_friction=0.3).to_json())
+  assert main(["reproduce", "--scale", "test", "--out", str(out), "--resume", "--task", str(task_file)]) == 2
+  err = capsys.readouterr().err.strip().splitlines()
+  assert len(err) == 1 and "another task spec" in err[0] and "finger_friction" in err[0]
+  task_file.write_text("{not json")
+  assert main(["reproduce", "--scale", "test", "--out", str(tmp_path / "new"), "--task", str(task_file)]) == 2
+  err = capsys.readouterr().err.strip().splitlines()
+  assert len(err) == 1 and "not valid JSON" in err[0]
+  assert not (tmp_path / "new").exists()
+  assert sorted((p, p.stat().st_mtime_ns) for p in out.rglob("*")) == before
 
 
 def test_reproduce_refuses_a_non_empty_out(tmp_path, capsys):
