@@ -15,11 +15,13 @@ finger to push above the edge, at the upper part of the face, with about m·g of
 that one finger can do that. The goal lies 2.5 m from the start on top of the step, so a box left at the
 start is off by 2.5 (the paper's unguided error, 2.53, is of that size). Friction is 0.5 between the box
 and the world and 1.0 at the finger, so that pivoting and pushing from above hold without slip while the
-box slides when pushed low. The finger is a 5 cm sphere of 0.2 kg whose weight the arm compensates (gravcomp), with
-a force limit of 25 N (about 2.5 m·g of the box) and a small torque limit with hinge armature and damping
-(an unlimited torque spins the sphere up and the gradients go NaN). A 0.5 kg finger was tried: MJX
-and converged MuJoCo C then part ways by ~1e-1 within 0.6 s of a pivot about the step edge (0.2 kg: < 1e-3). The simulator steps at 10 ms; the
-policy acts every second step (50 Hz).
+box slides when pushed low. (A finger friction of 0.3 also plans and pivots, and a guided policy relocated its
+finger far more often there in one run: results/cpu-2026-12-16-finger-friction; not the default on one seed.)
+The finger is a 5 cm sphere of 0.2 kg whose weight the arm compensates (gravcomp), with a force limit of 25 N
+(about 2.5 m·g of the box) and a small torque limit with hinge armature and damping (an unlimited torque spins
+the sphere up and the gradients go NaN). A 0.5 kg finger was tried: MJX and converged MuJoCo C then part ways by
+~1e-1 within 0.6 s of a pivot about the step edge (0.2 kg: < 1e-3). The simulator steps at 10 ms; the policy
+acts every second step (50 Hz).
 """
 
 from __future__ import annotations

@@ -54,7 +54,8 @@ class TrainConfig(pydantic.BaseModel):
   # Algorithm 1's G2 from the riser (step_x ≤ x_o) instead of from the first box position wholly on the step
   # (step_x + a): the boxes whose rear still overhangs the floor, where the plan's roll leaves the box and its
   # finger relocates (boxstep_brax/sampler.py). Off by default, the reading of every run before it; the paper
-  # "partitions" G into G1 and G2 without saying where.
+  # "partitions" G into G1 and G2 without saying where. Tried once (CPU, warm start, 3649 epochs): no
+  # relocation and ~10³× larger gradient norms (results/cpu-2026-12-16-finger-friction).
   g2_overhang: bool = False
   learning_rate: float = pydantic.Field(1e-3, gt=0.0)
   lr_schedule: Literal["constant", "cosine"] = "constant"
