@@ -15,8 +15,10 @@
 # its cache holds (same card kind and jax version only). PLAN (a carried plan file) replaces planning, and
 # TASK (a task spec JSON) is the task that plan was made for if it is not the built-in one (`boxstep train
 # --task`); INIT_FROM (a carried run directory) starts a new run from that run's best policy (`boxstep train
-# --init-from`). Status: run end to end (and resumed) on CPU with tiny overrides, and on H100s (2026-12-15 and
-# -16: results/gpu-h100-2026-12-16*, with PLAN and INIT_FROM).
+# --init-from`). Status: run end to end (and resumed) on CPU with tiny overrides, on H100s (2026-12-15 and
+# -16: results/gpu-h100-2026-12-16*, with PLAN and INIT_FROM) and on an H200 with TASK (2026-12-16, cut off
+# before its evaluations: results/cpu-2026-12-16-finger-friction). Give TRAIN_TIMEOUT_S room below the
+# call's limit (`run` may grant less than asked when little device time is left) for packing and evaluating.
 set -o pipefail
 mode=$1 name=$2 budget=$3 episodes=$4
 shift 4
@@ -47,13 +49,15 @@ start=$(date +%s)
 timeout -s INT "${TRAIN_TIMEOUT_S:-480}" python3 -m boxstep.cli train --mode "$mode" --plan "$plan" --out "runs/$name" --no-progress \
   "${task[@]}" "${sets[@]}" "${resume[@]}" 2>&1 | grep -v -i -E "warn|warp" | tee "$OUT/train.log"
 echo "train rc ${PIPESTATUS[0]}, $(( $(date +%s) - start )) s" | tee -a "$OUT/train.log"
+# Packed before the evaluations: a call cut off at its device-time limit still returns what it had under $OUT,
+# and the run is what the next call needs (2026-12-16: an H200 call lost its run to evaluations past the limit).
+tar czf "$OUT/$name.tgz" -C runs "$name"
+tar czf "$OUT/jax_cache.tgz" -C /tmp/jax_cache .
 for ck in best latest; do
   python3 -m boxstep.cli eval --run "runs/$name" --checkpoint $ck --episodes "$episodes" \
     --json "$OUT/eval_$ck.json" 2>&1 | grep -v -i -E "warn|warp" | tail -6 | tee -a "$OUT/train.log"
 done
 echo "all $(( $(date +%s) - start )) s" | tee -a "$OUT/train.log"
-tar czf "$OUT/$name.tgz" -C runs "$name"
-tar czf "$OUT/jax_cache.tgz" -C /tmp/jax_cache .
 if [ -n "$ENV_BENCH_S" ]; then  # the env throughput benchmark too (issue 8), in what time is left
   (cd bench && timeout "$ENV_BENCH_S" python3 env_bench.py --batch 4096 --steps 50 --solver-iterations 6 \
     && cp results.jsonl "$OUT/bench_results.jsonl") 2>&1 | grep -v -i -E "warn|warp" | tail -8 | tee -a "$OUT/train.log"
