@@ -175,9 +175,11 @@ def run(args) -> int:
   out = Path(args.out)
   check_out(out, args.resume)
   earlier = _read_record(out / "reproduce.json") if args.resume else None
-  if args.resume:
-    from boxstep_brax.plan import check_plan_task, load_plan
-    check_plan_task(load_plan(out / "plan.npz"), task, where=f"--resume: {out / 'plan.npz'}")
+  from boxstep_brax.plan import PASS_TASK_HINT, check_plan_task, load_plan, save_plan
+  resumed_plan = load_plan(out / "plan.npz") if args.resume else None
+  if resumed_plan is not None:
+    check_plan_task(resumed_plan, task, where=f"--resume: {out / 'plan.npz'}",
+                    hint="" if args.task else PASS_TASK_HINT)
   if earlier is not None and (earlier.get("scale", {}).get("name"), earlier.get("scale", {}).get("seeds")) != (
       scale["name"], scale["seeds"]):
     raise BoxstepError(f"--resume: {out} holds a reproduce at scale {earlier['scale'].get('name')!r} with "
@@ -205,11 +207,10 @@ def run(args) -> int:
   _write_json(out / "reproduce.json", record)
 
   # 1. The plan.
-  from boxstep_brax.plan import load_plan, save_plan
   from planners.draw import draw_plan
-  if args.resume:
+  if resumed_plan is not None:
     stages.start("plan", f"reading the plan of {out}")
-    plan = load_plan(out / "plan.npz")
+    plan = resumed_plan
   else:
     seeds = list(range(scale["plan_seed"], scale["plan_seed"] + scale["plan_tries"]))
     stages.start("plan", f"planning with CMGMP (seeds {seeds[0]}-{seeds[-1]}, the fewest relocations kept)")

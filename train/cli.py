@@ -30,7 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
   from boxstep_brax.errors import BoxstepError
-  from boxstep_brax.plan import check_plan_task, load_plan
+  from boxstep_brax.plan import PASS_TASK_HINT, check_plan_task, load_plan
   from boxstep_brax.task import load_task_file
   from train.config import TrainConfig
 
@@ -47,11 +47,8 @@ def run(args) -> int:
     read_init_source(config, args.init_from, args.init_checkpoint)
   task = load_task_file(args.task)
   plan = load_plan(args.plan)
-  try:
-    check_plan_task(plan, task, where=args.plan)
-  except BoxstepError as e:
-    hint = "" if args.task else "; pass the task spec it was planned for with --task JSON"
-    raise type(e)(f"{e}{hint}") from None
+  check_plan_task(plan, task, where=args.plan,
+                  hint="" if args.task else PASS_TASK_HINT)
   out = Path(args.out)
   # An existing run without --resume, or --resume without a run, is refused by RunDirectory before
   # anything compiles; only the writability of a new run is checked here.
