@@ -1,6 +1,6 @@
 """`boxstep eval --run runs/NAME [--checkpoint best|latest|EPOCH] [--episodes N] [--seed S] [--horizon STEPS]
-[--region G1|G2] [--json OUT]`: the checkpointed policy rolled out from G1 validation states (or G2 ones);
-final box position error."""
+[--region G1|G2] [--plan PLAN] [--json OUT]`: the checkpointed policy rolled out from G1 validation states (or
+G2 ones), on the run's own task or on another plan's; final box position error."""
 
 from __future__ import annotations
 
@@ -26,6 +26,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                  help=f"control steps per episode (default {DEFAULT_HORIZON}, i.e. 15 s at 50 Hz)")
   p.add_argument("--region", default="G1", help="where the initial states are drawn: G1, the floor before the "
                  "step (validation, the default), or G2, on the step")
+  p.add_argument("--plan", help="evaluate on another plan file's task and sampling regions than the run's own "
+                 "(e.g. one made with `boxstep plan --task`: a policy tried on other frictions or sizes)")
   p.add_argument("--json", metavar="OUT", help="write every number to this JSON file")
 
 
@@ -45,6 +47,8 @@ def format_report(r: dict) -> str:
       f"run {r['run']} ({r['mode']}), checkpoint {r['checkpoint']} = epoch {r['checkpoint_epoch']}",
       f"{r['episodes']} episodes from {r.get('region', 'G1')} (seed {r['seed']}), {r['horizon_steps']} control steps "
       f"({r['horizon_s']:g} s) each",
+      *([f"  on the task of {r['plan']}, not the run's: " + (", ".join(
+          f"{k} {v[0]} -> {v[1]}" for k, v in r["task_changes"].items()) or "same task")] if "plan" in r else []),
       f"  final box position error to the goal [m]: mean {r['position_error_mean']:.4f}, "
       f"std {r['position_error_std']:.4f}, median {r['position_error_median']:.4f}, "
       f"min {r['position_error_min']:.4f}, max {r['position_error_max']:.4f}",
@@ -76,11 +80,14 @@ def run(args) -> int:
   json_path = check_json_target(args.json) if args.json else None
   if not Path(args.run).is_dir():
     raise BoxstepError(f"--run {args.run}: no such run directory")
+  if args.plan is not None and not Path(args.plan).is_file():
+    raise BoxstepError(f"--plan {args.plan}: no such plan file")
 
   from eval.evaluate import evaluate_run
 
   print(f"evaluating {args.run} ({args.checkpoint}) on {args.episodes} episodes ...", flush=True)
-  result = evaluate_run(args.run, args.checkpoint, args.episodes, args.seed, args.horizon, args.region)
+  result = evaluate_run(args.run, args.checkpoint, args.episodes, args.seed, args.horizon, args.region,
+                        plan_path=args.plan)
   print(format_report(result))
   if json_path is not None:
     write_json(json_path, result)

@@ -56,14 +56,31 @@ def evaluate_policy(params, normalizer, config, plan: Plan, episodes: int = DEFA
 
 
 def evaluate_run(run_dir: str | Path, checkpoint: str | int = "best", episodes: int = DEFAULT_EPISODES,
-                 seed: int = DEFAULT_SEED, horizon: int = DEFAULT_HORIZON, region: str = "G1") -> dict:
-  """Everything `boxstep eval` reports for one run's checkpoint, as a JSON-able dict."""
+                 seed: int = DEFAULT_SEED, horizon: int = DEFAULT_HORIZON, region: str = "G1",
+                 plan_path: str | Path | None = None) -> dict:
+  """Everything `boxstep eval` reports for one run's checkpoint, as a JSON-able dict.
+
+  `plan_path`: another plan file than the run's own; its task (the simulator's sizes and frictions) and its
+  sampling regions then replace the run's, so that a policy can be tried on a task it was not trained on.
+  The report then names that plan and the task fields that differ from the run's."""
+  from boxstep_brax.plan import load_plan
   from train.checkpoints import load_policy
 
   check_settings(episodes, seed, horizon, region)
+  other = load_plan(plan_path) if plan_path is not None else None  # a bad file fails before the restore
   params, normalizer, config, plan, epoch = load_policy(run_dir, checkpoint)
+  extra = {}
+  if other is not None:
+    extra = {"plan": str(plan_path), "task_changes": task_changes(plan.task, other.task)}
+    plan = other
   metrics, x0, _ = evaluate_policy(params, normalizer, config, plan, episodes, seed, horizon, region)
-  return run_report(run_dir, checkpoint, epoch, config, metrics, x0)
+  return {**run_report(run_dir, checkpoint, epoch, config, metrics, x0), **extra}
+
+
+def task_changes(trained, evaluated) -> dict:
+  """{field: [trained on, evaluated on]} for each task field that differs."""
+  a, b = trained.to_dict(), evaluated.to_dict()
+  return {k: [a[k], b[k]] for k in a if a[k] != b[k]}
 
 
 def run_report(run_dir, checkpoint, epoch: int, config, metrics: dict, initial_states) -> dict:

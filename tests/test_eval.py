@@ -45,11 +45,13 @@ def one_line_error(capsys, *words):
   return err[0]
 
 
-def direct_final_errors(run_dir, which, episodes, horizon, seed=0):
-  """The same evaluation written out by hand: a Python loop of jitted env steps."""
+def direct_final_errors(run_dir, which, episodes, horizon, seed=0, plan=None):
+  """The same evaluation written out by hand: a Python loop of jitted env steps (on `plan`'s task and regions
+  if given, else the run's own)."""
   from train.checkpoints import load_policy
   from train.networks import make_policy
-  params, normalizer, config, plan, _ = load_policy(run_dir, which)
+  params, normalizer, config, own_plan, _ = load_policy(run_dir, which)
+  plan = own_plan if plan is None else plan
   with jax.enable_x64(config.float64):
     env = BoxStepEnv(plan.task, solver_iterations=config.solver_iterations, float64=config.float64)
     x0 = sample_states(jax.random.PRNGKey(seed), sampling_regions(plan), plan.task, "G1", episodes)
@@ -128,6 +130,32 @@ def test_eval_from_g2_starts_on_the_step_and_says_so(run_dir, plan, tmp_path, ca
   assert np.all((starts >= lo - 1e-9) & (starts <= hi + 1e-9)) and np.all(starts > plan.task.step_x)
   assert main(["eval", "--run", str(run_dir), "--region", "G3"]) == 2
   one_line_error(capsys, "--region")
+
+
+def test_eval_on_another_plans_task_simulates_that_task_and_says_so(run_dir, plan, tmp_path, capsys):
+  import dataclasses
+  from boxstep_brax.plan import save_plan
+  # A weaker gravity: the G1 states (the same plan arrays, so the same regions) start up to a gap above the
+  # floor, so every episode's fall differs from the run's own task.
+  other = dataclasses.replace(plan, task=dataclasses.replace(plan.task, gravity=6.0))
+  other_file = save_plan(other, tmp_path / "other.npz")
+  out = tmp_path / "eval_other.json"
+  assert main(["eval", "--run", str(run_dir), "--checkpoint", "latest", "--episodes", str(EPISODES),
+               "--horizon", str(HORIZON), "--plan", str(other_file), "--json", str(out)]) == 0
+  assert f"on the task of {other_file}, not the run's: gravity 9.81 -> 6.0" in capsys.readouterr().out
+  r = json.loads(out.read_text())
+  assert r["plan"] == str(other_file) and r["task_changes"] == {"gravity": [9.81, 6.0]}
+  errors, final = direct_final_errors(run_dir, "latest", EPISODES, HORIZON, plan=other)
+  np.testing.assert_allclose(r["final_box_pose"], final[:, :3], rtol=1e-9, atol=1e-9)
+  np.testing.assert_allclose(r["position_error"], errors, rtol=1e-9, atol=1e-9)
+  _, own_final = direct_final_errors(run_dir, "latest", EPISODES, HORIZON)
+  assert np.abs(final[:, 1] - own_final[:, 1]).max() > 1e-4
+  assert main(["eval", "--run", str(run_dir), "--plan", str(tmp_path / "nope.npz")]) == 2
+  one_line_error(capsys, "--plan", "nope.npz")
+  (tmp_path / "bad.npz").write_text("not a plan")
+  assert main(["eval", "--run", str(run_dir), "--plan", str(tmp_path / "bad.npz"), "--json", str(out)]) == 2
+  one_line_error(capsys, "bad.npz")
+  assert json.loads(out.read_text())["plan"] == str(other_file)  # the refused call left the JSON alone
 
 
 def test_eval_refuses_a_missing_run(tmp_path, capsys):
