@@ -149,5 +149,5 @@ PASS_TASK_HINT = "; pass the task spec it was planned for with --task JSON"
 def check_plan_task(plan: Plan, task: TaskSpec, where: str = "plan", hint: str = "") -> None:
   """Refuses a plan made for another task spec; `hint` (e.g. which flag names the task) ends the message."""
   if plan.task != task:
-    diff = [k for k, v in task.to_dict().items() if plan.task.to_dict().get(k) != v]
-    raise PlanFileError(f"{where}: planned for another task spec (differs in {', '.join(diff)}){hint}")
+    diff = ", ".join(task.differences(plan.task))
+    raise PlanFileError(f"{where}: planned for another task spec (differs in {diff}){hint}")

@@ -15,8 +15,8 @@ finger to push above the edge, at the upper part of the face, with about m·g of
 that one finger can do that. The goal lies 2.5 m from the start on top of the step, so a box left at the
 start is off by 2.5 (the paper's unguided error, 2.53, is of that size). Friction is 0.5 between the box
 and the world and 1.0 at the finger, so that pivoting and pushing from above hold without slip while the
-box slides when pushed low. (A finger friction of 0.3 also plans and pivots, and a guided policy relocated its
-finger far more often there in one run: results/cpu-2026-12-16-finger-friction; not the default on one seed.)
+box slides when pushed low. (A finger friction of 0.3 also plans and pivots, and guided policies relocated their
+finger far more often there, in 2 of 3 CPU seeds: results/cpu-2026-12-16-friction-cosine; not the default yet.)
 The finger is a 5 cm sphere of 0.2 kg whose weight the arm compensates (gravcomp), with a force limit of 25 N
 (about 2.5 m·g of the box) and a small torque limit with hinge armature and damping (an unlimited torque spins
 the sphere up and the gradients go NaN). A 0.5 kg finger was tried: MJX and converged MuJoCo C then part ways by
@@ -98,6 +98,11 @@ class TaskSpec:
 
   def to_json(self) -> str:
     return json.dumps(self.to_dict(), sort_keys=True)
+
+  def differences(self, other: "TaskSpec") -> dict[str, list]:
+    """{field: [this spec's value, the other's]} for each field in which the two specs differ."""
+    mine, theirs = self.to_dict(), other.to_dict()
+    return {k: [v, theirs[k]] for k, v in mine.items() if theirs[k] != v}
 
   @classmethod
   def from_dict(cls, d: dict[str, Any]) -> "TaskSpec":

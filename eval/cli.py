@@ -47,14 +47,15 @@ def format_report(r: dict) -> str:
       f"run {r['run']} ({r['mode']}), checkpoint {r['checkpoint']} = epoch {r['checkpoint_epoch']}",
       f"{r['episodes']} episodes from {r.get('region', 'G1')} (seed {r['seed']}), {r['horizon_steps']} control steps "
       f"({r['horizon_s']:g} s) each",
-      *([f"  on the task of {r['plan']}, not the run's: " + (", ".join(
-          f"{k} {v[0]} -> {v[1]}" for k, v in r["task_changes"].items()) or "same task")] if "plan" in r else []),
       f"  final box position error to the goal [m]: mean {r['position_error_mean']:.4f}, "
       f"std {r['position_error_std']:.4f}, median {r['position_error_median']:.4f}, "
       f"min {r['position_error_min']:.4f}, max {r['position_error_max']:.4f}",
       f"  success rate (error < {r['success_threshold']:g} m): {100 * r['success_rate']:.1f} %",
       f"  final box angle off the nearest resting orientation [rad]: mean {r['final_theta_off_resting_mean']:.4f}",
   ]
+  if "plan" in r:  # evaluated on another plan's task (--plan)
+    changes = ", ".join(f"{k} {trained} -> {evaluated}" for k, (trained, evaluated) in r["task_changes"].items())
+    lines.insert(2, f"  on the task of {r['plan']}, not the run's: {changes or 'same task'}")
   if "end_place_counts" in r:
     c = r["end_place_counts"]
     lines.append(f"  boxes ended: {c['floor']} on the floor, {c['short']} on the step short of the goal, "

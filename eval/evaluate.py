@@ -71,16 +71,11 @@ def evaluate_run(run_dir: str | Path, checkpoint: str | int = "best", episodes: 
   params, normalizer, config, plan, epoch = load_policy(run_dir, checkpoint)
   extra = {}
   if other is not None:
-    extra = {"plan": str(plan_path), "task_changes": task_changes(plan.task, other.task)}
+    extra = {"plan": str(plan_path), "task_changes": plan.task.differences(other.task)}
     plan = other
   metrics, x0, _ = evaluate_policy(params, normalizer, config, plan, episodes, seed, horizon, region)
   return {**run_report(run_dir, checkpoint, epoch, config, metrics, x0), **extra}
 
-
-def task_changes(trained, evaluated) -> dict:
-  """{field: [trained on, evaluated on]} for each task field that differs."""
-  a, b = trained.to_dict(), evaluated.to_dict()
-  return {k: [a[k], b[k]] for k in a if a[k] != b[k]}
 
 
 def run_report(run_dir, checkpoint, epoch: int, config, metrics: dict, initial_states) -> dict:

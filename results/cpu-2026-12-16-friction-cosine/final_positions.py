@@ -2,12 +2,12 @@
 
   python results/cpu-2026-12-16-friction-cosine/final_positions.py
 """
+import json
 from pathlib import Path
 
 import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import json  # noqa: E402
 
 from boxstep_brax.plan import load_plan  # noqa: E402
 from boxstep_brax.render import draw_task  # noqa: E402
