@@ -56,6 +56,10 @@ def format_report(r: dict) -> str:
   if "plan" in r:  # evaluated on another plan's task (--plan)
     changes = ", ".join(f"{k} {trained} -> {evaluated}" for k, (trained, evaluated) in r["task_changes"].items())
     lines.insert(2, f"  on the task of {r['plan']}, not the run's: {changes or 'same task'}")
+  if "moving_at_end" in r:
+    lines.append(f"  boxes still moving at the end (more than {100 * r['settled_travel']:g} cm in the last "
+                 f"{r['settle_window_s']:g} s): {r['moving_at_end']}; at the goal and at rest: "
+                 f"{100 * r['success_at_rest_rate']:.1f} %")
   if "end_place_counts" in r:
     c = r["end_place_counts"]
     lines.append(f"  boxes ended: {c['floor']} on the floor, {c['short']} on the step short of the goal, "

@@ -11,7 +11,7 @@ import numpy as np
 from boxstep_brax.errors import BoxstepError
 from boxstep_brax.plan import Plan
 from boxstep_brax.sampler import sample_states, sampling_regions
-from eval.rollout import DEFAULT_HORIZON, compiled_rollout, final_metrics
+from eval.rollout import DEFAULT_HORIZON, compiled_rollout, final_metrics, settling_metrics
 
 DEFAULT_EPISODES = 32
 DEFAULT_SEED = 0
@@ -50,6 +50,7 @@ def evaluate_policy(params, normalizer, config, plan: Plan, episodes: int = DEFA
     traj = np.asarray(jax.block_until_ready(fn(params, normalizer, x0)))
     seconds = time.perf_counter() - t0
   metrics = final_metrics(traj[:, -1], plan.task)
+  metrics.update(settling_metrics(np.concatenate([np.asarray(x0)[:, None], traj], axis=1), plan.task))
   metrics.update(region=region, horizon_steps=horizon, horizon_s=horizon * plan.task.control_dt, seed=seed,
                  rollout_wall_s_incl_compile=round(seconds, 3))
   return metrics, np.asarray(x0), traj

@@ -89,6 +89,30 @@ def finger_places(final_states, task: TaskSpec) -> list[str]:
   return ["behind" if b else "on_top" if t else "elsewhere" for b, t in zip(behind, on_top)]
 
 
+SETTLE_WINDOW_S = 1.0
+SETTLED_TRAVEL = 0.01
+"""A box that moved less than SETTLED_TRAVEL metres over the last SETTLE_WINDOW_S seconds of an episode is at
+rest. Why: the error at the horizon alone counts a box that is being pushed through the goal at that moment
+as a success (results/cpu-2026-12-16-goal-band: 4 of 64 at 15 s, none at 30 s)."""
+
+
+def settling_metrics(states, task: TaskSpec) -> dict:
+  """Whether each episode's box has come to rest, from its states (E, T + 1, 12): the initial state, then
+  one per control step. The window is the last SETTLE_WINDOW_S seconds, or the whole episode if shorter."""
+  s = np.asarray(states, dtype=float)
+  window = min(s.shape[1] - 1, round(SETTLE_WINDOW_S / task.control_dt))
+  travel = np.linalg.norm(s[:, -1, :2] - s[:, -1 - window, :2], axis=1)
+  error = np.linalg.norm(s[:, -1, :2] - np.asarray(task.goal_pose[:2]), axis=1)
+  moving = ~(travel < SETTLED_TRAVEL)  # a NaN is not at rest
+  return {
+      "settle_window_s": window * task.control_dt,
+      "settled_travel": SETTLED_TRAVEL,
+      "box_travel_in_window": [float(v) for v in travel],
+      "moving_at_end": int(np.sum(moving)),
+      "success_at_rest_rate": float(np.mean((error < task.goal_threshold) & ~moving)),
+  }
+
+
 def final_metrics(final_states, task: TaskSpec) -> dict:
   """Table 3's metric and what goes with it, from final 12-dim states (E, 12).
 

@@ -15,7 +15,7 @@ import pytest
 from boxstep.cli import main
 from boxstep_brax.env import BoxStepEnv
 from boxstep_brax.sampler import sample_states, sampling_regions
-from eval.rollout import end_places, finger_places
+from eval.rollout import end_places, final_metrics, finger_places, settling_metrics
 from eval.scales import SCALES
 
 EPISODES, HORIZON = SCALES["test"]["eval"]["episodes"], SCALES["test"]["eval"]["horizon"]
@@ -92,6 +92,27 @@ def test_eval_writes_every_field_and_matches_a_direct_rollout(run_dir, plan, tmp
   assert f"boxes ended: {EPISODES} on the floor" in printed
   assert r["finger_place"] == finger_places(final, plan.task) and sum(r["finger_place_counts"].values()) == EPISODES
   assert "fingers ended: " in printed
+  # Shorter than the settle window: the travel is over the whole episode, from its initial state.
+  assert HORIZON < round(1.0 / plan.task.control_dt) and r["settle_window_s"] == pytest.approx(HORIZON * plan.task.control_dt)
+  travel = np.linalg.norm(final[:, :2] - np.asarray(r["initial_states"])[:, :2], axis=1)
+  np.testing.assert_allclose(r["box_travel_in_window"], travel, atol=1e-9)
+  assert r["moving_at_end"] == int(np.sum(travel >= 0.01)) and r["success_at_rest_rate"] == 0.0
+  assert f"boxes still moving at the end (more than 1 cm in the last {r['settle_window_s']:g} s): " in printed
+
+
+def test_a_box_pushed_through_the_goal_is_a_success_but_not_at_rest(task):
+  steps = round(1.0 / task.control_dt) + 10
+  goal = np.asarray(task.goal_pose[:2])
+  states = np.zeros((3, steps + 1, 12))
+  states[:, :, :2] = goal
+  states[1, :, 0] = goal[0] + np.linspace(-0.3, 0.0, steps + 1)  # reaches the goal at 0.3 m/s on the last step
+  states[2, -1, 0] = np.nan
+  m = settling_metrics(states, task)
+  assert m["settle_window_s"] == pytest.approx(1.0)
+  np.testing.assert_allclose(m["box_travel_in_window"][:2], [0.0, 0.3 * 50 / steps], atol=1e-12)
+  assert m["moving_at_end"] == 2  # the pushed box and the non-finite one
+  assert m["success_at_rest_rate"] == pytest.approx(1 / 3)
+  assert final_metrics(states[:, -1], task)["success_rate"] == pytest.approx(2 / 3)  # what the horizon alone says
 
 
 def test_end_places_in_the_order_of_the_task(task):

@@ -479,6 +479,31 @@ def test_top_contact_prob_decides_where_the_finger_starts_on_the_step(plan, p_to
   assert np.all(on_top) if p_top == 1.0 else not np.any(on_top)
 
 
+def test_goal_band_draws_half_the_g2_batches_near_the_goal(plan):
+  from boxstep_brax.sampler import sampling_regions
+  from train.reset import region_batch
+  regions = sampling_regions(plan)
+  g1, g2 = (jp.asarray(regions.interval(r)) for r in ("G1", "G2"))
+  band = 0.3
+  near, spread = 0, 0
+  with jax.enable_x64(True):
+    for seed in range(40):
+      key = jax.random.PRNGKey(seed)
+      states, in_g2 = region_batch(key, g1, g2, 16, plan.task, goal_band=band)
+      plain, plain_g2 = region_batch(key, g1, g2, 16, plan.task)
+      assert bool(in_g2) == bool(plain_g2)  # the band does not change which region a batch is from
+      x = np.asarray(states)[:, 0]
+      if not bool(in_g2):
+        np.testing.assert_array_equal(np.asarray(states), np.asarray(plain))
+        continue
+      assert np.all((x >= float(g2[0]) - 1e-9) & (x <= float(g2[1]) + 1e-9))
+      if np.all(x >= float(g2[1]) - band - 1e-9):
+        near += 1
+      else:
+        spread += 1
+  assert near >= 4 and spread >= 4  # both kinds of G2 batch come up (16 uniform G2 draws all in 0.3 m: ~1e-7)
+
+
 def test_nonfinite_updates_are_skipped_and_stop_the_run(plan, tmp_path, monkeypatch):
   # A batch of NaN initial states stands in for a contact solve that blew up.
   import train.trainer as trainer_module

@@ -29,7 +29,8 @@ SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0, "episode_
                                       "validation_rollout_steps": 0, "relocation_gate": 0.0,
                                       "lr_warmup_epochs": 0, "hidden_sizes": (32, 16, 8),
                                       "episode_grad_clip": 0.0, "remat_steps": False,
-                                      "transit_finger_weight": 1.0, "g2_overhang": False}
+                                      "transit_finger_weight": 1.0, "g2_overhang": False,
+                                      "goal_band": 0.0}
 
 
 class TrainConfig(pydantic.BaseModel):
@@ -57,6 +58,11 @@ class TrainConfig(pydantic.BaseModel):
   # "partitions" G into G1 and G2 without saying where. Tried once (CPU, warm start, 3649 epochs): no
   # relocation and ~10³× larger gradient norms (results/cpu-2026-12-16-finger-friction).
   g2_overhang: bool = False
+  # > 0: half of the G2 batches draw the box from the last `goal_band` metres of G2 only (the plan's goal end),
+  # the other half from all of G2. 0 (the paper's G2, the default): all of G2. Why: the relocating policies push
+  # the box along the step and never stop it (results/cpu-2026-12-16-goal-band: from G2 states all 64 boxes end
+  # past the goal, at 15 s); a uniform G2 puts a few states where the target comes to rest within a horizon.
+  goal_band: float = pydantic.Field(0.0, ge=0.0, allow_inf_nan=False)
   learning_rate: float = pydantic.Field(1e-3, gt=0.0)
   lr_schedule: Literal["constant", "cosine"] = "constant"
   # > 0: the learning rate ramps linearly from 0 over this many epochs first (then the schedule above,

@@ -79,9 +79,15 @@ def dagger_batch(key, env, policy, interval_g, n: int, task: TaskSpec, stride: i
   return states, jp.sum(kept).astype(jp.int32)
 
 
-def region_batch(key, interval_g1, interval_g2, n: int, task: TaskSpec, sampler: SamplerConfig = DEFAULT_SAMPLER):
-  """|B| = n Algorithm 1 samples, all from G1 or all from G2 (equal odds). Returns (states, in_g2)."""
+def region_batch(key, interval_g1, interval_g2, n: int, task: TaskSpec, sampler: SamplerConfig = DEFAULT_SAMPLER,
+                 goal_band: float = 0.0):
+  """|B| = n Algorithm 1 samples, all from G1 or all from G2 (equal odds). With `goal_band` > 0, half of the
+  G2 batches come from G2's last `goal_band` metres (toward the goal) only. Returns (states, in_g2)."""
   k_region, k_states = jax.random.split(key)
   in_g2 = jax.random.bernoulli(k_region)
   interval = jp.where(in_g2, interval_g2, interval_g1)
+  if goal_band > 0:
+    near_goal = jp.stack([jp.maximum(interval_g2[0], interval_g2[1] - goal_band), interval_g2[1]])
+    # Its own key off k_region: the batches of a run without a band stay what they were.
+    interval = jp.where(in_g2 & jax.random.bernoulli(jax.random.fold_in(k_region, 1)), near_goal, interval)
   return sample_batch(k_states, interval, n, task, sampler), in_g2

@@ -181,7 +181,7 @@ class Trainer:
       return states, kept, jp.array(False)
 
     def sampled(_):
-      states, in_g2 = region_batch(k_region, g1, g2, cfg.batch_size, self.task, self.sampler)
+      states, in_g2 = region_batch(k_region, g1, g2, cfg.batch_size, self.task, self.sampler, cfg.goal_band)
       return states, jp.array(0, jp.int32), in_g2
 
     states, kept, in_g2 = jax.lax.cond(is_dagger, dagger, sampled, None)
