@@ -71,9 +71,13 @@ class SamplingRegions:
     return (x_o >= lo) & (x_o <= hi)
 
 
-def sampling_regions(plan: Plan, task: TaskSpec | None = None, g2_overhang: bool = False) -> SamplingRegions:
-  """G, G1, G2 from a plan's box positions (G2 from the riser with `g2_overhang`); a plan that cannot define
-  one of them raises `BoxstepError`."""
+def sampling_regions(plan: Plan, task: TaskSpec | None = None, g2_overhang: bool = False,
+                     past_goal: float = 0.0) -> SamplingRegions:
+  """G, G1, G2 from a plan's box positions (G2 from the riser with `g2_overhang`; G and G2 reach `past_goal`
+  metres beyond the plan's farthest box position, as far as a box stands on the step); a plan that cannot
+  define one of them raises `BoxstepError`."""
+  if not (math.isfinite(past_goal) and past_goal >= 0):
+    raise BoxstepError(f"sampling regions: past_goal={past_goal!r} must be a finite number >= 0")
   task = plan.task if task is None else task
   a = task.box_half
   x = np.asarray(plan.box, dtype=float)[:, 0]
@@ -88,6 +92,9 @@ def sampling_regions(plan: Plan, task: TaskSpec | None = None, g2_overhang: bool
                        "so the sampling region G1 is empty")
   g2_start = task.step_x if g2_overhang else task.step_x + a
   g2 = (max(g[0], g2_start), min(g[1], task.step_end - a))
+  if past_goal > 0:
+    g = (g[0], max(g[1], min(g[1] + past_goal, task.step_end - a)))
+    g2 = (g2[0], max(g2[1], min(g2[1] + past_goal, task.step_end - a)))
   if g2[1] - g2[0] < MIN_REGION_WIDTH:
     raise BoxstepError(f"plan: the box never stands on the step (needs x_o in [{g2_start:.4g}, "
                        f"{task.step_end - a:.4g}]; plan x_o spans [{g[0]:.4g}, {g[1]:.4g}]), so the sampling "

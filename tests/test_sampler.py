@@ -33,6 +33,21 @@ def test_regions_of_the_step_plan(regions):
   assert regions.G2 == pytest.approx((T.step_x + A, T.goal_pose[0]))
 
 
+def test_past_goal_extends_g_and_g2_beyond_the_goal_as_far_as_the_step_goes(regions):
+  past = sampling_regions(step_plan(), past_goal=0.5)
+  assert past.G == pytest.approx((T.start_pose[0], T.goal_pose[0] + 0.5))
+  assert past.G2 == pytest.approx((T.step_x + A, T.goal_pose[0] + 0.5))
+  assert past.G1 == regions.G1  # validation's region is the paper's
+  far = sampling_regions(step_plan(), past_goal=100.0)
+  assert far.G[1] == far.G2[1] == pytest.approx(T.step_x + T.step_length - A)
+  x = np.asarray(sample_states(jax.random.PRNGKey(4), past, T, "G2", 256))
+  check_states(x, past.G2)
+  assert np.mean(x[:, 0] > T.goal_pose[0]) > 0.1
+  for bad in (-0.1, float("nan")):
+    with pytest.raises(BoxstepError, match="past_goal"):
+      sampling_regions(step_plan(), past_goal=bad)
+
+
 def test_g2_overhang_starts_at_the_riser_and_its_overhanging_boxes_rest_on_the_step(regions):
   wide = sampling_regions(step_plan(), g2_overhang=True)
   assert wide.G2 == pytest.approx((T.step_x, T.goal_pose[0]))

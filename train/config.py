@@ -30,7 +30,7 @@ SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0, "episode_
                                       "lr_warmup_epochs": 0, "hidden_sizes": (32, 16, 8),
                                       "episode_grad_clip": 0.0, "remat_steps": False,
                                       "transit_finger_weight": 1.0, "g2_overhang": False,
-                                      "goal_band": 0.0}
+                                      "goal_band": 0.0, "g_past_goal": 0.0}
 
 
 class TrainConfig(pydantic.BaseModel):
@@ -63,6 +63,12 @@ class TrainConfig(pydantic.BaseModel):
   # the box along the step and never stop it (results/cpu-2026-12-16-goal-band: from G2 states all 64 boxes end
   # past the goal, at 15 s); a uniform G2 puts a few states where the target comes to rest within a horizon.
   goal_band: float = pydantic.Field(0.0, ge=0.0, allow_inf_nan=False)
+  # > 0: G and G2 reach this many metres past the plan's last box position (the goal), as far as the step
+  # goes; the DAgger trimming (Algorithm 3) then cuts a rollout only beyond it. 0 (the paper's G, the convex
+  # hull of the plan's boxes; the default): no state past the goal is ever trained on, so a policy that
+  # pushes a box through the goal has never been told to stop there (results/cpu-2026-12-16-goal-band).
+  # Validation and evaluation keep the paper's G1.
+  g_past_goal: float = pydantic.Field(0.0, ge=0.0, allow_inf_nan=False)
   learning_rate: float = pydantic.Field(1e-3, gt=0.0)
   lr_schedule: Literal["constant", "cosine"] = "constant"
   # > 0: the learning rate ramps linearly from 0 over this many epochs first (then the schedule above,

@@ -91,7 +91,7 @@ class Trainer:
     self.plan, self.config = plan, config
     self.task = plan.task
     self.env = make_env(plan, config)
-    self.regions = sampling_regions(plan, self.task, g2_overhang=config.g2_overhang)
+    self.regions = sampling_regions(plan, self.task, g2_overhang=config.g2_overhang, past_goal=config.g_past_goal)
     self.sampler = SamplerConfig(top_contact_prob=config.top_contact_prob)
     self.optimizer = make_optimizer(config)
     devices = jax.local_devices() if devices is None else devices
