@@ -105,6 +105,7 @@ def table3(results: dict) -> dict:
     rows = results[key]
     table[key] = {"position_error": mean_std([r["position_error_mean"] for r in rows]),
                   "success_rate": mean_std([r["success_rate"] for r in rows]),
+                  "success_at_rest_rate": mean_std([r["success_at_rest_rate"] for r in rows]),
                   "episodes_per_seed": rows[0]["episodes"], "paper_position_error": PAPER[key],
                   "end_place_counts": {p: sum(r["end_place_counts"][p] for r in rows) for p in END_PLACES}}
   return table
@@ -126,6 +127,8 @@ def table3_markdown(table: dict, scale: dict, hardware: str) -> str:
       row("paper", lambda c: f"{c['paper_position_error']:.4f}"),
       row(f"success rate (error < {scale['success_threshold']:g} m), mean ± std",
           lambda c: f"{100 * c['success_rate']['mean']:.1f} ± {100 * c['success_rate']['std']:.1f} %"),
+      row("of them at rest (the box moved < 1 cm in the last second), mean ± std",
+          lambda c: f"{100 * c['success_at_rest_rate']['mean']:.1f} ± {100 * c['success_at_rest_rate']['std']:.1f} %"),
       row("seeds × episodes", lambda c: f"{c['position_error']['n']} × {c['episodes_per_seed']}"),
       row("boxes ended on the floor / on the step short of the goal / at the goal / past it, all seeds",
           lambda c: " / ".join(str(c["end_place_counts"][p]) for p in END_PLACES)),
@@ -239,13 +242,14 @@ def run(args) -> int:
   # 3. Baselines.
   stages.start("baselines", "tracking the plan with PD position control, with and without relocation")
   from eval.baselines import PDGains, run_baselines
-  from eval.rollout import final_metrics
+  from eval.rollout import final_metrics, settling_metrics
   physics = {"solver_iterations": configs["guided", 0].solver_iterations, "float64": configs["guided", 0].float64}
   gains = PDGains()
   tracks = run_baselines(plan, **physics, settle_steps=scale["baseline"]["settle_steps"], gains=gains)
   baselines = {}
   for name, key in (("relocation", "cmgmp_relocation"), ("no_relocation", "cmgmp_no_relocation")):
-    baselines[key] = dict(final_metrics(tracks[name][-1:], plan.task), control_steps=len(tracks[name]))
+    baselines[key] = dict(final_metrics(tracks[name][-1:], plan.task), **settling_metrics(tracks[name][None], plan.task),
+                          control_steps=len(tracks[name]))
     print(f"      {name}: final box position error {baselines[key]['position_error_mean']:.4f} m")
   _write_json(out / "baselines.json", {"gains": gains.__dict__, **physics, **scale["baseline"], **baselines})
 

@@ -45,10 +45,11 @@ def test_table3_has_the_four_columns_beside_the_papers_numbers(results):
     assert set(col["position_error"]) >= {"mean", "std", "n", "per_seed"}
     assert col["position_error"]["n"] == 1 and 0.0 <= col["success_rate"]["mean"] <= 1.0
     assert sum(col["end_place_counts"].values()) == col["episodes_per_seed"]
+    assert 0.0 <= col["success_at_rest_rate"]["mean"] <= col["success_rate"]["mean"]
   guided_eval = json.loads((results / "eval" / "guided_s0.json").read_text())
   assert t["columns"]["guided"]["position_error"]["mean"] == pytest.approx(guided_eval["position_error_mean"])
   md = (results / "table3.md").read_text()
-  for number in ("0.0707", "0.8945", "2.5306", "0.0305", "EE relocation", "success rate", "boxes ended"):
+  for number in ("0.0707", "0.8945", "2.5306", "0.0305", "EE relocation", "success rate", "at rest", "boxes ended"):
     assert number in md
 
 
