@@ -61,13 +61,17 @@ class TrainConfig(pydantic.BaseModel):
   # > 0: half of the G2 batches draw the box from the last `goal_band` metres of G2 only (the plan's goal end),
   # the other half from all of G2. 0 (the paper's G2, the default): all of G2. Why: the relocating policies push
   # the box along the step and never stop it (results/cpu-2026-12-16-goal-band: from G2 states all 64 boxes end
-  # past the goal, at 15 s); a uniform G2 puts a few states where the target comes to rest within a horizon.
+  # past the goal, at 15 s); a uniform G2 puts few states where the target comes to rest within a horizon.
+  # Tried once (CPU, a continuation, 0.3 m): no measurable effect, the boxes from G2 ended as far past.
   goal_band: float = pydantic.Field(0.0, ge=0.0, allow_inf_nan=False)
   # > 0: G and G2 reach this many metres past the plan's last box position (the goal), as far as the step
   # goes; the DAgger trimming (Algorithm 3) then cuts a rollout only beyond it. 0 (the paper's G, the convex
   # hull of the plan's boxes; the default): no state past the goal is ever trained on, so a policy that
   # pushes a box through the goal has never been told to stop there (results/cpu-2026-12-16-goal-band).
-  # Validation and evaluation keep the paper's G1.
+  # Validation and evaluation keep the paper's G1. Tried once each (CPU, continuations of one policy): from G2,
+  # 0.5 and 1.0 brought the boxes to 0.21 and 0.25 m from the goal against 0.83 m without, still creeping past it;
+  # the past-goal states' loss cannot be removed (a finger cannot pull the box back), and from G1 neither run kept
+  # the start's progress. Off by default.
   g_past_goal: float = pydantic.Field(0.0, ge=0.0, allow_inf_nan=False)
   learning_rate: float = pydantic.Field(1e-3, gt=0.0)
   lr_schedule: Literal["constant", "cosine"] = "constant"
