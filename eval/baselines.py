@@ -31,7 +31,7 @@ from boxstep_brax.env import BoxStepEnv
 from boxstep_brax.errors import BoxstepError
 from boxstep_brax.plan import Plan
 from boxstep_brax.task import TaskSpec
-from eval.rollout import make_env
+from eval.rollout import final_metrics, make_env, settling_metrics
 
 # 3 s at 50 Hz after the plan ends: the plan is quasi-static, so the box should be near rest already.
 DEFAULT_SETTLE_STEPS = 150
@@ -166,3 +166,10 @@ def run_baselines(plan: Plan, solver_iterations: int = 6, float64: bool = True,
     out = {name: np.asarray(fn(*args, jp.asarray(flag))) for name, flag in
            (("relocation", True), ("no_relocation", False))}
   return out
+
+
+def baseline_metrics(track, task: TaskSpec) -> dict:
+  """Table 3's numbers for one tracked trajectory (L, 12) of `run_baselines`: its final state's metrics, whether
+  the box is at rest at the end, and its length in control steps."""
+  track = np.asarray(track)
+  return {**final_metrics(track[-1:], task), **settling_metrics(track[None], task), "control_steps": len(track)}

@@ -241,15 +241,13 @@ def run(args) -> int:
 
   # 3. Baselines.
   stages.start("baselines", "tracking the plan with PD position control, with and without relocation")
-  from eval.baselines import PDGains, run_baselines
-  from eval.rollout import final_metrics, settling_metrics
+  from eval.baselines import PDGains, baseline_metrics, run_baselines
   physics = {"solver_iterations": configs["guided", 0].solver_iterations, "float64": configs["guided", 0].float64}
   gains = PDGains()
   tracks = run_baselines(plan, **physics, settle_steps=scale["baseline"]["settle_steps"], gains=gains)
   baselines = {}
   for name, key in (("relocation", "cmgmp_relocation"), ("no_relocation", "cmgmp_no_relocation")):
-    baselines[key] = dict(final_metrics(tracks[name][-1:], plan.task), **settling_metrics(tracks[name][None], plan.task),
-                          control_steps=len(tracks[name]))
+    baselines[key] = baseline_metrics(tracks[name], plan.task)
     print(f"      {name}: final box position error {baselines[key]['position_error_mean']:.4f} m")
   _write_json(out / "baselines.json", {"gains": gains.__dict__, **physics, **scale["baseline"], **baselines})
 
