@@ -69,9 +69,9 @@ class TrainConfig(pydantic.BaseModel):
   # hull of the plan's boxes; the default): no state past the goal is ever trained on, so a policy that
   # pushes a box through the goal has never been told to stop there (results/cpu-2026-12-16-goal-band).
   # Validation and evaluation keep the paper's G1. Tried on CPU (continuations of one policy): from G2, 0.5 (two
-  # seeds) and 1.0 brought the boxes to 0.21-0.24 and 0.25 m from the goal against 0.83 m without, still creeping past it;
-  # the past-goal states' loss cannot be removed (a finger cannot pull the box back), and from G1 neither run kept
-  # the start's progress. Off by default.
+  # seeds) and 1.0 brought the boxes to 0.21-0.24 and 0.25 m from the goal against 0.83 m without, still
+  # creeping past it; the past-goal states' loss cannot be removed (a finger cannot pull the box back), and from
+  # G1 no run kept the start's progress. Off by default.
   g_past_goal: float = pydantic.Field(0.0, ge=0.0, allow_inf_nan=False)
   learning_rate: float = pydantic.Field(1e-3, gt=0.0)
   lr_schedule: Literal["constant", "cosine"] = "constant"
