@@ -78,7 +78,6 @@ def evaluate_run(run_dir: str | Path, checkpoint: str | int = "best", episodes: 
   return {**run_report(run_dir, checkpoint, epoch, config, metrics, x0), **extra}
 
 
-
 def run_report(run_dir, checkpoint, epoch: int, config, metrics: dict, initial_states) -> dict:
   """The JSON-able evaluation of one run's checkpoint (what `boxstep eval --json` writes)."""
   return {"run": str(run_dir), "checkpoint": str(checkpoint), "checkpoint_epoch": int(epoch), "mode": config.mode,

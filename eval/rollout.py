@@ -58,6 +58,11 @@ def compiled_rollout(task: TaskSpec, solver_iterations: int, float64: bool, hori
   return jax.jit(lambda params, normalizer, states: policy_rollout(env, params, normalizer, states, horizon))
 
 
+def goal_errors(final_states, task: TaskSpec) -> np.ndarray:
+  """Table 3's metric per episode: ‖(x_o, z_o) − goal‖ in metres of final 12-dim states (E, 12)."""
+  return np.linalg.norm(np.asarray(final_states, dtype=float)[:, :2] - np.asarray(task.goal_pose[:2]), axis=1)
+
+
 END_PLACES = ("floor", "short", "goal", "past")
 """Where an episode's box ends, in the order of the task: still on the floor (not up on the step), on the
 step short of the goal, at the goal (the success threshold), on or off the step past the goal."""
@@ -67,7 +72,7 @@ def end_places(final_states, task: TaskSpec) -> list[str]:
   """`END_PLACES` of each final 12-dim state. Up on the step means the centre at least half a box side
   above the step's top face (a box leaning on the riser is not)."""
   s = np.asarray(final_states, dtype=float)
-  error = np.linalg.norm(s[:, :2] - np.asarray(task.goal_pose[:2]), axis=1)
+  error = goal_errors(s, task)
   on_step = (s[:, 0] >= task.step_x) & (s[:, 1] >= task.step_height + 0.9 * task.box_half)
   return ["goal" if e < task.goal_threshold else "past" if x > task.goal_pose[0] else
           "short" if up else "floor" for e, x, up in zip(error, s[:, 0], on_step)]
@@ -102,7 +107,7 @@ def settling_metrics(states, task: TaskSpec) -> dict:
   s = np.asarray(states, dtype=float)
   window = min(s.shape[1] - 1, round(SETTLE_WINDOW_S / task.control_dt))
   travel = np.linalg.norm(s[:, -1, :2] - s[:, -1 - window, :2], axis=1)
-  error = np.linalg.norm(s[:, -1, :2] - np.asarray(task.goal_pose[:2]), axis=1)
+  error = goal_errors(s[:, -1], task)
   moving = ~(travel < SETTLED_TRAVEL)  # a NaN is not at rest
   return {
       "settle_window_s": window * task.control_dt,
@@ -122,7 +127,7 @@ def final_metrics(final_states, task: TaskSpec) -> dict:
   its finger ended (`finger_places`).
   """
   s = np.asarray(final_states, dtype=float)
-  error = np.linalg.norm(s[:, :2] - np.asarray(task.goal_pose[:2]), axis=1)
+  error = goal_errors(s, task)
   theta = s[:, 2]
   off_rest = np.abs((theta + np.pi / 4) % (np.pi / 2) - np.pi / 4)
   finite = np.isfinite(error)
