@@ -21,6 +21,13 @@ box to reach its first target's contact starts with a transit of its own round t
 (`guidance.episode_transit`): the box target holds the box where it started, the finger target travels at
 `transit_speed`, and the plan index starts advancing when the transit is done.
 
+With `past_goal_hold` (guided), an episode whose box starts past the goal (box x beyond the goal's x, as
+training states can be with `TrainConfig.g_past_goal`) has every target moved along x by how far past the goal
+its box starts: the box target holds the box where it is and the finger target keeps its place relative to it.
+A finger cannot pull a box back, so the goal as the target of such a state is a loss no action removes; held,
+the loss is what the policy can change (stopping the box, the finger's place). An episode that starts short of
+the goal keeps the goal as its target when it crosses it, so pushing through is still penalised.
+
 State bookkeeping: `state.info['plan_index']` (int32) is the index of the target of the current state (during
 an episode's own transit, the index it resumes at); `state.info['episode_step']` counts control steps;
 `state.metrics` holds each unweighted term of eq. (1) as `loss/og`, `loss/oo`, `loss/mm`, `loss/ov`,
@@ -51,6 +58,7 @@ from boxstep_brax.plan import Plan, check_plan_task
 PLAN_INDEX = "plan_index"
 EPISODE_STEP = "episode_step"
 TRANSIT, TRANSIT_STEPS = "transit", "transit_steps"
+HOLD_OFFSET = "hold_offset"
 
 
 def state_vector(pipeline_state) -> jax.Array:
@@ -64,8 +72,10 @@ class PlanRewardWrapper(Wrapper):
 
   def __init__(self, env: Env, plan: Plan | None = None, weights: LossWeights | None = None,
                guided: bool = True, transit_speed: float = 0.0, episode_transits: bool = False,
-               relocation_gate: float = 0.0, transit_finger_weight: float = 1.0):
+               relocation_gate: float = 0.0, transit_finger_weight: float = 1.0, past_goal_hold: bool = False):
     super().__init__(env)
+    if past_goal_hold and not guided:
+      raise BoxstepError("PlanRewardWrapper: past_goal_hold needs guided mode (unguided, the goal is the target)")
     if not (math.isfinite(transit_finger_weight) and transit_finger_weight >= 1):
       raise BoxstepError("PlanRewardWrapper: transit_finger_weight must be a finite number >= 1, got "
                          f"{transit_finger_weight!r}")
@@ -112,6 +122,7 @@ class PlanRewardWrapper(Wrapper):
     self.transit_finger_weight = float(transit_finger_weight)
     self._transit_rows = transit_rows  # (N,) bool: the plan-table targets that lie on a relocation transit
     self._goal = jp.asarray(task.goal_pose)
+    self.past_goal_hold = bool(past_goal_hold)
 
   @property
   def plan_length(self) -> int:
@@ -148,6 +159,8 @@ class PlanRewardWrapper(Wrapper):
     if self.episode_transits:
       transit, steps = episode_transit(x, self.target(index), self.task, self.transit_speed)
       info.update({TRANSIT: transit, TRANSIT_STEPS: steps})
+    if self.past_goal_hold:
+      info[HOLD_OFFSET] = jp.maximum(x[0] - self._goal[0], 0.0)
     terms = self._terms(state, info)
     metrics = dict(state.metrics, **terms.as_metrics(), **{"loss/total": self.weighted_loss(terms, info)})
     return state.replace(reward=jp.zeros_like(state.reward), metrics=metrics, info=info)
@@ -190,8 +203,12 @@ class PlanRewardWrapper(Wrapper):
 
   def current_target(self, info) -> jax.Array:
     """x_d of the state whose info this is: the plan's (or transit table's) target, or, during an episode's
-    own transit, the box where it started and the finger on its way round."""
+    own transit, the box where it started and the finger on its way round; with `past_goal_hold`, moved along
+    x by how far past the goal the episode's box started (0 for the others)."""
     table = self.target(info[PLAN_INDEX])
+    if self.past_goal_hold:
+      shift = info[HOLD_OFFSET]
+      table = table + jp.stack([shift, 0.0, 0.0, shift, 0.0, 0.0]).astype(table.dtype)
     if not self.episode_transits:
       return table
     k, steps, transit = info[EPISODE_STEP], info[TRANSIT_STEPS], info[TRANSIT]

@@ -311,3 +311,60 @@ def test_a_bad_transit_finger_weight_is_refused_in_one_line(plan):
   with jax.enable_x64(True):
     assert make_env(plan, guided).transit_finger_weight == 5.0
     assert make_env(plan, guided.model_copy(update={"mode": "unguided"})).transit_finger_weight == 1.0
+
+
+def test_past_goal_hold_targets_a_box_past_the_goal_where_it_starts(plan):
+  from boxstep_brax.env import BoxStepEnv
+  from boxstep_brax.loss import GUIDED
+  from boxstep_brax.reward import HOLD_OFFSET, PlanRewardWrapper
+
+  held = PlanRewardWrapper(BoxStepEnv(T, solver_iterations=1), plan, GUIDED, past_goal_hold=True)
+  plain = PlanRewardWrapper(BoxStepEnv(T, solver_iterations=1), plan, GUIDED)
+  goal_box = np.asarray(T.goal_pose)
+  finger_at_goal = plan.finger[-1] - np.append(plan.box[-1, :2] - goal_box[:2], 0.0)
+
+  def state(dx, box_vx=0.0):
+    box = goal_box + [dx, 0.0, 0.0]
+    return np.concatenate([box, finger_at_goal + [dx, 0.0, 0.0], [box_vx], np.zeros(5)])
+
+  past, short, crossing = state(0.3), state(-0.3), state(-0.01, box_vx=1.0)
+
+  def run(x):
+    s = held.reset_to(x)
+    first = (s.info[HOLD_OFFSET], s.metrics["loss/oo"], s.metrics["loss/mm"])
+    for _ in range(4):
+      s = held.step(s, np.zeros(3))
+    return first, s.info[HOLD_OFFSET], s.pipeline_state.qpos[0], s.metrics["loss/oo"]
+
+  with jax.enable_x64(True):
+    (offset0, oo0, mm0), offset, box_x, oo = jax.vmap(jax.jit(run))(np.stack([past, short, crossing]))
+    index = int(plain.first_index(past))
+    plain_target = np.asarray(plain.target(index))
+    held_target = np.asarray(held.current_target({"plan_index": np.int32(index), HOLD_OFFSET: np.float64(0.3)}))
+  assert index == plain.plan_length - 1  # the goal, the plain target of a box past it
+  np.testing.assert_allclose(held_target, plain_target + [0.3, 0, 0, 0.3, 0, 0])
+  np.testing.assert_allclose(np.asarray(offset0), [0.3, 0.0, 0.0], atol=1e-12)
+  # Past the goal: the box and the finger are where the held target has them, a loss of zero.
+  assert float(oo0[0]) < 1e-12 and float(mm0[0]) < 1e-12
+  # Short of it and pushed through it: the goal stays the target, so passing it still costs.
+  assert float(box_x[2]) > goal_box[0] and float(offset[2]) == 0.0 and float(oo[2]) > 0.0
+  np.testing.assert_array_equal(np.asarray(offset), np.asarray(offset0))  # fixed at the start
+
+
+def test_past_goal_hold_is_guided_only_and_off_for_old_runs(plan):
+  from boxstep_brax.env import BoxStepEnv
+  from boxstep_brax.errors import BoxstepError
+  from boxstep_brax.loss import UNGUIDED
+  from boxstep_brax.reward import PlanRewardWrapper
+  from train.config import TrainConfig
+  from train.trainer import make_env
+
+  with pytest.raises(BoxstepError, match="past_goal_hold needs guided mode"):
+    PlanRewardWrapper(BoxStepEnv(T, solver_iterations=1), plan, UNGUIDED, guided=False, past_goal_hold=True)
+  guided = TrainConfig.create(overrides=["past_goal_hold=true", "g_past_goal=0.5", "solver_iterations=1"])
+  unguided = TrainConfig.create(overrides=["mode=unguided", "past_goal_hold=true", "solver_iterations=1"])
+  with jax.enable_x64(True):
+    assert make_env(plan, guided).past_goal_hold and not make_env(plan, unguided).past_goal_hold
+  assert "past_goal_hold" not in unguided.epoch_settings()
+  old = TrainConfig.saved({k: v for k, v in guided.model_dump().items() if k != "past_goal_hold"})
+  assert old.past_goal_hold is False

@@ -30,7 +30,8 @@ SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0, "episode_
                                       "lr_warmup_epochs": 0, "hidden_sizes": (32, 16, 8),
                                       "episode_grad_clip": 0.0, "remat_steps": False,
                                       "transit_finger_weight": 1.0, "g2_overhang": False,
-                                      "goal_band": 0.0, "g_past_goal": 0.0}
+                                      "goal_band": 0.0, "g_past_goal": 0.0,
+                                      "past_goal_hold": False}
 
 
 class TrainConfig(pydantic.BaseModel):
@@ -73,6 +74,11 @@ class TrainConfig(pydantic.BaseModel):
   # creeping past it; the past-goal states' loss cannot be removed (a finger cannot pull the box back), and from
   # G1 no run kept the start's progress. Off by default.
   g_past_goal: float = pydantic.Field(0.0, ge=0.0, allow_inf_nan=False)
+  # Guided: an episode whose box starts past the goal (only `g_past_goal` > 0 makes such training states)
+  # targets the plan's states moved along x to where its box starts, holding the box there, instead of the goal
+  # (reward.PlanRewardWrapper). Why: with the goal as their target those states carry a loss no action removes
+  # (a finger cannot pull the box back) and share the clipped gradient with the rest. Off by default.
+  past_goal_hold: bool = False
   learning_rate: float = pydantic.Field(1e-3, gt=0.0)
   lr_schedule: Literal["constant", "cosine"] = "constant"
   # > 0: the learning rate ramps linearly from 0 over this many epochs first (then the schedule above,
@@ -234,13 +240,14 @@ class TrainConfig(pydantic.BaseModel):
     """The settings an epoch computes from: trainers that agree on these share compiled functions. Left
     out: RUN_ONLY_FIELDS (but a cosine schedule decays over `epochs`, so it stays), the validation rollout's
     length (its own compiled function) and, in unguided mode, `guided_w_og`, `relocation_transit_speed`,
-    `episode_transits`, `relocation_gate` and `transit_finger_weight`, which only the guided loss reads."""
+    `episode_transits`, `relocation_gate`, `transit_finger_weight` and `past_goal_hold`, which only the guided loss
+    reads."""
     skip = set(RUN_ONLY_FIELDS) | {"validation_rollout_steps"}
     if self.lr_schedule == "cosine":
       skip.discard("epochs")
     if self.mode == "unguided":
       skip.update({"guided_w_og", "relocation_transit_speed", "episode_transits", "relocation_gate",
-                   "transit_finger_weight"})
+                   "transit_finger_weight", "past_goal_hold"})
     return {k: v for k, v in self.model_dump().items() if k not in skip}
 
   def to_json(self) -> str:

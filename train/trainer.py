@@ -68,7 +68,8 @@ def make_env(plan: Plan, config: TrainConfig) -> PlanRewardWrapper:
                            transit_speed=config.relocation_transit_speed,
                            episode_transits=config.episode_transits and config.mode == "guided",
                            relocation_gate=config.relocation_gate if config.mode == "guided" else 0.0,
-                           transit_finger_weight=config.transit_finger_weight if config.mode == "guided" else 1.0)
+                           transit_finger_weight=config.transit_finger_weight if config.mode == "guided" else 1.0,
+                           past_goal_hold=config.past_goal_hold and config.mode == "guided")
 
 
 def make_optimizer(config: TrainConfig) -> optax.GradientTransformation:
