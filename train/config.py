@@ -77,7 +77,10 @@ class TrainConfig(pydantic.BaseModel):
   # Guided: an episode whose box starts past the goal (only `g_past_goal` > 0 makes such training states)
   # targets the plan's states moved along x to where its box starts, holding the box there, instead of the goal
   # (reward.PlanRewardWrapper). Why: with the goal as their target those states carry a loss no action removes
-  # (a finger cannot pull the box back) and share the clipped gradient with the rest. Off by default.
+  # (a finger cannot pull the box back) and share the clipped gradient with the rest. Off by default: tried on CPU
+  # (continuations, g_past_goal 0.5 and 1.0, one seed each) it stopped the boxes from G2 worse, 0.30 and 0.34 m
+  # from the goal against 0.21 and 0.25 m with the goal as target; that loss's gradient (push less) was doing the
+  # stopping (results/cpu-2026-12-16-past-goal-hold).
   past_goal_hold: bool = False
   learning_rate: float = pydantic.Field(1e-3, gt=0.0)
   lr_schedule: Literal["constant", "cosine"] = "constant"
