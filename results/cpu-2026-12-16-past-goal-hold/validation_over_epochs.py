@@ -21,7 +21,7 @@ args = sys.argv[1:]
 until = None
 if args[:1] == ["--until"]:
   until, args = int(args[1]), args[2:]
-specs = [a.partition("=") for a in args]
+specs = [a.rpartition("=") for a in args]  # a label may hold "=", a path does not
 if not specs or any(not run for _, _, run in specs):
   sys.exit("usage: validation_over_epochs.py LABEL=RUN ...")
 fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
@@ -34,7 +34,8 @@ for label, _, run in specs:
   top.plot(epoch, [r["validation_final_error"] for r in rows], label=label, lw=1)
   bottom.plot(epoch, [r["validation_loss"] for r in rows], label=label, lw=1)
 top.set_ylabel("final error after 15 s (m)")
-bottom.set_ylabel("validation loss (eq. 1, N steps)")
+bottom.set_ylabel("validation loss (eq. 1 over N)")
+bottom.set_yscale("log")
 bottom.set_xlabel("epoch of the continuation")
 top.legend(fontsize=8)
 top.set_title("16 G1 validation states, the same in every run")
