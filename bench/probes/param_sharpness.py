@@ -21,6 +21,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
+from boxstep_brax.errors import BoxstepError  # noqa: E402
 from eval.evaluate import evaluate_policy  # noqa: E402
 from train.checkpoints import load_policy  # noqa: E402
 
@@ -38,10 +39,18 @@ def main(argv: list[str]) -> None:
     raise SystemExit(__doc__.splitlines()[2].strip())
   run = argv[0]
   which = argv[1] if len(argv) > 1 else "best"
-  episodes = int(argv[2]) if len(argv) > 2 else 32
-  draws = int(argv[3]) if len(argv) > 3 else 3
-  sigmas = [float(s) for s in argv[4:]] or [1e-3, 3e-3, 1e-2]
-  params, normalizer, config, plan, epoch = load_policy(run, int(which) if which.isdigit() else which)
+  try:
+    episodes = int(argv[2]) if len(argv) > 2 else 32
+    draws = int(argv[3]) if len(argv) > 3 else 3
+    sigmas = [float(s) for s in argv[4:]] or [1e-3, 3e-3, 1e-2]
+  except ValueError as e:
+    raise SystemExit(f"param_sharpness: {e}; usage: {__doc__.splitlines()[2].strip()}") from None
+  if episodes < 1 or draws < 1 or not all(np.isfinite(s) and s > 0 for s in sigmas):
+    raise SystemExit("param_sharpness: EPISODES and DRAWS must be >= 1 and each SIGMA a finite number > 0")
+  try:
+    params, normalizer, config, plan, epoch = load_policy(run, int(which) if which.isdigit() else which)
+  except BoxstepError as e:
+    raise SystemExit(f"param_sharpness: {e}") from None
   flat = np.concatenate([np.ravel(p) for p in jax.tree_util.tree_leaves(params)])
   print(f"{run} checkpoint {which} (epoch {epoch}), {episodes} G1 episodes, 750 steps; "
         f"parameter rms {np.sqrt(np.mean(flat ** 2)):.3f}")
