@@ -23,6 +23,12 @@ RUN_ONLY_FIELDS = frozenset({"epochs", "checkpoint_every", "keep_checkpoints", "
                              "max_nonfinite_in_a_row", "time_budget_s"})
 
 
+# Settings only the guided loss reads: unguided, the trainer leaves them at the env's defaults (`make_env`) and
+# trainers that differ only in them share compiled functions (`epoch_settings`).
+GUIDED_ONLY_FIELDS = frozenset({"guided_w_og", "relocation_transit_speed", "episode_transits", "relocation_gate",
+                                "transit_finger_weight", "past_goal_hold"})
+
+
 # Settings added after runs had been saved, and what those runs did (they tracked the plan's relocations as
 # instant jumps): a default that changes later must not change what an old run reads as.
 SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0, "episode_transits": False,
@@ -242,15 +248,12 @@ class TrainConfig(pydantic.BaseModel):
   def epoch_settings(self) -> dict[str, Any]:
     """The settings an epoch computes from: trainers that agree on these share compiled functions. Left
     out: RUN_ONLY_FIELDS (but a cosine schedule decays over `epochs`, so it stays), the validation rollout's
-    length (its own compiled function) and, in unguided mode, `guided_w_og`, `relocation_transit_speed`,
-    `episode_transits`, `relocation_gate`, `transit_finger_weight` and `past_goal_hold`, which only the guided loss
-    reads."""
+    length (its own compiled function) and, in unguided mode, GUIDED_ONLY_FIELDS."""
     skip = set(RUN_ONLY_FIELDS) | {"validation_rollout_steps"}
     if self.lr_schedule == "cosine":
       skip.discard("epochs")
     if self.mode == "unguided":
-      skip.update({"guided_w_og", "relocation_transit_speed", "episode_transits", "relocation_gate",
-                   "transit_finger_weight", "past_goal_hold"})
+      skip.update(GUIDED_ONLY_FIELDS)
     return {k: v for k, v in self.model_dump().items() if k not in skip}
 
   def to_json(self) -> str:

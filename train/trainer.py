@@ -64,12 +64,13 @@ def loss_weights(config: TrainConfig):
 
 def make_env(plan: Plan, config: TrainConfig) -> PlanRewardWrapper:
   env = BoxStepEnv(plan.task, solver_iterations=config.solver_iterations, float64=config.float64)
-  return PlanRewardWrapper(env, plan, loss_weights(config), guided=config.mode == "guided",
-                           transit_speed=config.relocation_transit_speed,
-                           episode_transits=config.episode_transits and config.mode == "guided",
-                           relocation_gate=config.relocation_gate if config.mode == "guided" else 0.0,
-                           transit_finger_weight=config.transit_finger_weight if config.mode == "guided" else 1.0,
-                           past_goal_hold=config.past_goal_hold and config.mode == "guided")
+  guided = config.mode == "guided"
+  # The guided-only settings (config.GUIDED_ONLY_FIELDS; guided_w_og goes in through loss_weights): unguided, the
+  # wrapper's defaults, which are the paper's.
+  guided_only = dict(transit_speed=config.relocation_transit_speed, episode_transits=config.episode_transits,
+                     relocation_gate=config.relocation_gate, transit_finger_weight=config.transit_finger_weight,
+                     past_goal_hold=config.past_goal_hold) if guided else {}
+  return PlanRewardWrapper(env, plan, loss_weights(config), guided=guided, **guided_only)
 
 
 def make_optimizer(config: TrainConfig) -> optax.GradientTransformation:

@@ -48,7 +48,7 @@ def main(argv: list[str]) -> None:
   if episodes < 1 or draws < 1 or not all(np.isfinite(s) and s > 0 for s in sigmas):
     raise SystemExit("param_sharpness: EPISODES and DRAWS must be >= 1 and each SIGMA a finite number > 0")
   try:
-    params, normalizer, config, plan, epoch = load_policy(run, int(which) if which.isdigit() else which)
+    params, normalizer, config, plan, epoch = load_policy(run, which)
   except BoxstepError as e:
     raise SystemExit(f"param_sharpness: {e}") from None
   flat = np.concatenate([np.ravel(p) for p in jax.tree_util.tree_leaves(params)])

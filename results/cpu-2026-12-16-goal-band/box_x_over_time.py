@@ -24,7 +24,7 @@ if not runs:
 fig, axes = plt.subplots(len(runs), 2, figsize=(10, 2.6 * len(runs)), sharex=True, sharey=True, squeeze=False)
 for row, spec in zip(axes, runs):
   run, _, which = spec.partition(":")
-  params, normalizer, config, plan, epoch = load_policy(run, int(which) if which.isdigit() else which or "best")
+  params, normalizer, config, plan, epoch = load_policy(run, which or "best")
   t = np.arange(1, 1501) * plan.task.control_dt
   for ax, region in zip(row, ("G1", "G2")):
     metrics, _, traj = evaluate_policy(params, normalizer, config, plan, episodes=16, seed=0, horizon=1500,
