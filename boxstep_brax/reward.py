@@ -128,6 +128,11 @@ class PlanRewardWrapper(Wrapper):
   def plan_length(self) -> int:
     return int(self.plan_configs.shape[0])
 
+  @property
+  def transit_rows(self) -> jax.Array | None:
+    """(N,) bool: which targets of `plan_configs` lie on a relocation transit (None unguided)."""
+    return self._transit_rows
+
   def target(self, plan_index) -> jax.Array:
     """x_d: the (6,) target configuration for a plan index."""
     return self.plan_configs[plan_index]

@@ -1,6 +1,6 @@
-"""`boxstep eval --run runs/NAME [--checkpoint best|latest|EPOCH] [--episodes N] [--seed S] [--horizon STEPS]
-[--region G1|G2] [--plan PLAN] [--json OUT]`: the checkpointed policy rolled out from G1 validation states (or
-G2 ones), on the run's own task or on another plan's; final box position error."""
+"""`boxstep eval --run runs/NAME [--checkpoint best|latest|start|EPOCH] [--episodes N] [--seed S]
+[--horizon STEPS] [--region G1|G2] [--plan PLAN] [--json OUT]`: the checkpointed policy rolled out from G1
+validation states (or G2 ones), on the run's own task or on another plan's; final box position error."""
 
 from __future__ import annotations
 
@@ -17,8 +17,8 @@ from eval.rollout import DEFAULT_HORIZON
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
   p.add_argument("--run", required=True, help="run directory written by `boxstep train`")
-  p.add_argument("--checkpoint", default="best", help="best (lowest validation loss; default), latest, or an "
-                 "epoch number")
+  p.add_argument("--checkpoint", default="best", help="best (by the run's validation; default), latest, start "
+                 "(the imitation start of a run with imitation_iterations > 0), or an epoch number")
   p.add_argument("--episodes", type=int, default=DEFAULT_EPISODES,
                  help=f"validation initial states drawn from G1 (default {DEFAULT_EPISODES})")
   p.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"seed of those states (default {DEFAULT_SEED})")

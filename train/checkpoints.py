@@ -30,6 +30,10 @@ from boxstep_brax.plan import Plan, load_plan, save_plan
 from train.config import TrainConfig
 
 LATEST, BEST = "latest", "best"
+# The parameters a run started from, where they were made for it (the imitation start, train/imitation.py):
+# one checkpoint at step 0, its epoch recorded as -1 (before epoch 0).
+START = "start"
+START_EPOCH = -1
 INIT_FROM = "init_from.json"
 _ABSENT = object()  # a setting one of two configs leaves out
 
@@ -117,12 +121,31 @@ class RunDirectory:
       self.best.save(epoch, args=ocp.args.StandardSave(_tree(state, epoch)),
                      metrics={self.config.best_metric: float(value)}, force=True)
 
+  def save_start(self, state, value: float) -> None:
+    """Saves `state` as the parameters the run starts from (made before epoch 0), whose `config.best_metric`
+    is `value`: the run's best until an epoch beats it (`find_checkpoint`)."""
+    manager = self._start_manager()
+    if 0 not in manager.all_steps():
+      manager.save(0, args=ocp.args.StandardSave(_tree(state, START_EPOCH)),
+                   metrics={self.config.best_metric: float(value)}, force=True)
+    manager.close()
+
+  def _start_manager(self) -> ocp.CheckpointManager:
+    return _manager(self.path / "checkpoints" / START, 1, best_metric=self.config.best_metric)
+
   def best_value(self) -> float:
-    """The best checkpoint's `config.best_metric` (inf while there is none), as saved with it."""
+    """The best checkpoint's `config.best_metric` (inf while there is none), as saved with it; a start
+    checkpoint counts (an epoch is saved as the best only if it beats the start)."""
+    values = []
     step = self.best.best_step()
-    if step is None:
-      return float("inf")
-    return float(self.best.metrics(step)[self.config.best_metric])
+    if step is not None:
+      values.append(float(self.best.metrics(step)[self.config.best_metric]))
+    if (self.path / "checkpoints" / START).is_dir():
+      manager = self._start_manager()
+      if 0 in manager.all_steps():
+        values.append(float(manager.metrics(0)[self.config.best_metric]))
+      manager.close()
+    return min(values, default=float("inf"))
 
   def restore_latest(self, template):
     """(state, epoch) of the latest checkpoint, or (template, -1) if the run died before its first one;
@@ -184,11 +207,11 @@ def restore(manager: ocp.CheckpointManager, step: int, template):
 
 
 def checkpoint_steps(run_dir: str | os.PathLike) -> dict[str, list[int]]:
-  """The saved epochs under latest/ and best/: the step folders Orbax finished (it writes
-  _CHECKPOINT_METADATA last; a process killed mid-save can leave a step folder without it, which is no
-  checkpoint)."""
+  """The saved steps under latest/, best/ and start/ (epochs; start/ holds step 0 only): the step folders Orbax
+  finished (it writes _CHECKPOINT_METADATA last; a process killed mid-save can leave a step folder without
+  it, which is no checkpoint)."""
   out = {}
-  for kind in (LATEST, BEST):
+  for kind in (LATEST, BEST, START):
     d = Path(run_dir) / "checkpoints" / kind
     out[kind] = sorted(int(p.name) for p in d.iterdir() if p.is_dir() and p.name.isdigit()
                        and (p / "_CHECKPOINT_METADATA").is_file()) if d.is_dir() else []
@@ -196,26 +219,33 @@ def checkpoint_steps(run_dir: str | os.PathLike) -> dict[str, list[int]]:
 
 
 def find_checkpoint(run_dir: str | os.PathLike, which: str | int = BEST) -> tuple[str, int]:
-  """(kind, epoch) of a run's checkpoint `which` ('best', 'latest' or an epoch number), without reading it;
-  one clear error for a folder that is not a run, a run without checkpoints, or an epoch not saved."""
+  """(kind, step) of a run's checkpoint `which` ('best', 'latest', 'start' or an epoch number), without reading
+  it; one clear error for a folder that is not a run, a run without checkpoints, or an epoch not saved."""
   run_dir = Path(run_dir)
   if not (run_dir / "config.json").is_file():
     raise BoxstepError(f"{run_dir}: not a run directory (no config.json)")
   steps = checkpoint_steps(run_dir)
   if which == BEST:
     kind, step = BEST, (steps[BEST][-1] if steps[BEST] else None)
+    if step is None and steps[START]:  # no epoch beat the start (a saved best always beats it)
+      kind, step = START, 0
     if step is None:  # a run too short to validate: fall back to its latest
       kind, step = LATEST, (steps[LATEST][-1] if steps[LATEST] else None)
   elif which == LATEST:
     kind, step = LATEST, (steps[LATEST][-1] if steps[LATEST] else None)
+  elif which == START:
+    if not steps[START]:
+      raise BoxstepError(f"{run_dir}: no start checkpoint (only a run with imitation_iterations > 0 saves one)")
+    kind, step = START, 0
   else:
     try:
       step = int(which)
     except ValueError:
-      raise BoxstepError(f"--checkpoint {which!r}: expected best, latest or an epoch number") from None
+      raise BoxstepError(f"--checkpoint {which!r}: expected best, latest, start or an epoch number") from None
     kind = LATEST if step in steps[LATEST] else BEST if step in steps[BEST] else None
     if kind is None:
-      raise BoxstepError(f"{run_dir}: no checkpoint at epoch {step} (saved: {sorted(set(sum(steps.values(), [])))})")
+      saved = sorted(set(steps[LATEST] + steps[BEST]))
+      raise BoxstepError(f"{run_dir}: no checkpoint at epoch {step} (saved: {saved})")
   if step is None:
     raise BoxstepError(f"{run_dir}: the run has no checkpoints yet")
   return kind, step

@@ -83,9 +83,18 @@ def run(args) -> int:
       print(f"epoch {epoch}: " + ", ".join(f"{k} {v}" for k, v in shown.items()), flush=True)
   progress.last_val = None
 
+  def imitation(row):
+    bar.write(f"imitation {row['iteration'] + 1}/{config.imitation_iterations}: fit loss {row['fit_loss']:.3g}, "
+              f"validation final error {row['validation_final_error']:.3g} m "
+              f"({row['validation_success']:.0%} under the goal threshold), {row['seconds']:.0f} s")
+
+  if config.imitation_iterations and not args.resume:
+    print(f"starting from {config.imitation_iterations} DAgger iterations of imitating the plan-tracking PD "
+          "controller (imitation_iterations; train/imitation.py)", flush=True)
   try:
     _, _, metrics = train(plan=plan, config=config, progress_fn=progress, checkpoint_dir=out,
-                          resume=args.resume, init_from=args.init_from, init_checkpoint=args.init_checkpoint)
+                          resume=args.resume, init_from=args.init_from, init_checkpoint=args.init_checkpoint,
+                          imitation_fn=imitation)
   finally:
     bar.close()
   if metrics["stopped_by"] == "time_budget":
@@ -96,5 +105,9 @@ def run(args) -> int:
     what = (f"validation final error {best:.4g} m after {config.validation_rollout_steps} steps"
             if config.validation_rollout_steps else f"validation loss {best:.4g}")
     print(f"best {what} at epoch {at} (of the run's epochs 0-{metrics['last_epoch']})")
+  elif config.imitation_iterations and metrics["best"] < float("inf"):
+    what = "validation final error" if config.validation_rollout_steps else "validation loss"
+    print(f"no epoch beat the imitation start ({what} {metrics['best']:.4g}): the run's best checkpoint is its "
+          "start (`boxstep eval --checkpoint start`)")
   print(f"checkpoints: {out / 'checkpoints'} (latest/ and best/); metrics: {out / 'metrics.jsonl'}")
   return 0

@@ -29,6 +29,12 @@ GUIDED_ONLY_FIELDS = frozenset({"guided_w_og", "relocation_transit_speed", "epis
                                 "transit_finger_weight", "past_goal_hold"})
 
 
+# Settings of the imitation start (train/imitation.py): they decide the parameters epoch 0 starts from, not what
+# an epoch computes, so trainers that differ only in them share compiled functions; `--resume` refuses a change.
+IMITATION_FIELDS = frozenset({"imitation_iterations", "imitation_episodes", "imitation_steps",
+                              "imitation_lookahead", "imitation_press_taper", "imitation_fit_steps"})
+
+
 # Settings added after runs had been saved, and what those runs did (they tracked the plan's relocations as
 # instant jumps): a default that changes later must not change what an old run reads as.
 SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0, "episode_transits": False,
@@ -37,7 +43,7 @@ SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0, "episode_
                                       "episode_grad_clip": 0.0, "remat_steps": False,
                                       "transit_finger_weight": 1.0, "g2_overhang": False,
                                       "goal_band": 0.0, "g_past_goal": 0.0,
-                                      "past_goal_hold": False}
+                                      "past_goal_hold": False, "imitation_iterations": 0}
 
 
 class TrainConfig(pydantic.BaseModel):
@@ -137,6 +143,23 @@ class TrainConfig(pydantic.BaseModel):
   # Off by default: on an H100 at |B| = 1024, warm-started from the pivoting policy, 3 and 10 gave no relocation
   # on the step in ~240 epochs and less stable runs than 1 (results/gpu-h100-2026-12-16-transit-weight).
   transit_finger_weight: float = pydantic.Field(1.0, ge=1.0, allow_inf_nan=False)
+  # > 0: before epoch 0, the policy is fitted by that many DAgger iterations to a PD controller that tracks the
+  # guided targets (train/imitation.py), instead of starting from scaled random weights (the paper's start,
+  # 0). A deviation from the paper, for guided mode with transits (relocation_transit_speed > 0): a PD law on
+  # these targets gets every G1 box to the goal (bench/probes/feedback_expert.py) where guided APG from random
+  # weights never learnt the relocation. Each iteration rolls out `imitation_episodes` Algorithm 1 states (half
+  # G1, half G2) for `imitation_steps` control steps; the expert aims `imitation_lookahead` targets past the
+  # plan state nearest to the state (a state feedback, as the policy is) and fades its press out over the
+  # plan's last `imitation_press_taper` targets (so that it stops the box at the goal); `imitation_fit_steps`
+  # Adam steps an iteration fit the policy to all the labelled states so far. Measured (CPU, 3 seeds, 24
+  # iterations, 64 G1 episodes each; results/cpu-2026-12-16-imitation-start): 0.0253 ± 0.0139 m, 98.4 % at the
+  # goal and at rest. The start is saved as the run's `start` checkpoint and is its best until an epoch beats it.
+  imitation_iterations: int = pydantic.Field(0, ge=0)
+  imitation_episodes: int = pydantic.Field(64, ge=2)
+  imitation_steps: int = pydantic.Field(900, ge=1)
+  imitation_lookahead: int = pydantic.Field(8, ge=0)
+  imitation_press_taper: int = pydantic.Field(150, ge=0)
+  imitation_fit_steps: int = pydantic.Field(2000, ge=1)
   # Physics. float64 by default: in float32, MJX's gradients through a box landing on the floor with a
   # sideways velocity (as Algorithm 1's lifted samples do) come out NaN; in float64 they are finite.
   solver_iterations: int = pydantic.Field(6, ge=1)
@@ -227,6 +250,21 @@ class TrainConfig(pydantic.BaseModel):
                        "no transit to weight)")
     return self
 
+  @pydantic.model_validator(mode="after")
+  def _imitation_needs_guided_transits(self):
+    if self.imitation_iterations:
+      if self.mode != "guided":
+        raise ValueError("imitation_iterations needs mode guided (its expert tracks the plan's targets)")
+      if self.relocation_transit_speed <= 0:
+        raise ValueError("imitation_iterations needs relocation_transit_speed > 0 (its expert moves the finger "
+                         "round the box at a relocation)")
+      if self.normalize_observations:
+        raise ValueError("imitation_iterations needs normalize_observations false (the imitation fits a policy "
+                         "on the raw state)")
+      if self.imitation_episodes % 2:
+        raise ValueError(f"imitation_episodes={self.imitation_episodes} must be even (half G1, half G2)")
+    return self
+
   @classmethod
   def saved(cls, values: dict[str, Any]) -> "TrainConfig":
     """A run directory's config.json: a key it lacks takes the value that setting had before it existed
@@ -241,15 +279,17 @@ class TrainConfig(pydantic.BaseModel):
   def resume_settings(self) -> dict[str, Any]:
     """What `--resume` refuses to change: the epoch settings and what the best checkpoint is chosen by, less
     how the gradient is computed (remat_steps), which does not change its value."""
-    settings = {**self.epoch_settings(), "validation_rollout_steps": self.validation_rollout_steps}
+    settings = {**self.epoch_settings(), "validation_rollout_steps": self.validation_rollout_steps,
+                **{k: getattr(self, k) for k in sorted(IMITATION_FIELDS)}}
     del settings["remat_steps"]
     return settings
 
   def epoch_settings(self) -> dict[str, Any]:
     """The settings an epoch computes from: trainers that agree on these share compiled functions. Left
     out: RUN_ONLY_FIELDS (but a cosine schedule decays over `epochs`, so it stays), the validation rollout's
-    length (its own compiled function) and, in unguided mode, GUIDED_ONLY_FIELDS."""
-    skip = set(RUN_ONLY_FIELDS) | {"validation_rollout_steps"}
+    length (its own compiled function), IMITATION_FIELDS (the start, not the epoch) and, in unguided mode,
+    GUIDED_ONLY_FIELDS."""
+    skip = set(RUN_ONLY_FIELDS) | {"validation_rollout_steps"} | IMITATION_FIELDS
     if self.lr_schedule == "cosine":
       skip.discard("epochs")
     if self.mode == "unguided":

@@ -310,7 +310,7 @@ def get_trainer(plan: Plan, config: TrainConfig) -> Trainer:
 def train(environment=None, plan: Plan | None = None, config: TrainConfig | None = None,
           progress_fn: Callable[[int, dict], None] = lambda *_: None, checkpoint_dir: str | Path | None = None,
           resume: bool = False, stop_after: int | None = None, init_from: str | Path | None = None,
-          init_checkpoint: str | int = "best"):
+          init_checkpoint: str | int = "best", imitation_fn: Callable[[dict], None] | None = None):
   """Trains the policy (Table 2's MLP unless config.hidden_sizes says otherwise) by guided (or unguided) APG;
   returns (make_policy, params, metrics).
 
@@ -320,13 +320,16 @@ def train(environment=None, plan: Plan | None = None, config: TrainConfig | None
   interruption would). `init_from` starts a new run from the policy parameters (and normalizer) of another
   run's checkpoint `init_checkpoint` ('best', 'latest' or an epoch) with a fresh optimizer: a warm start
   under new settings, e.g. a policy that has learnt one phase of the task trained on with new targets.
+  With `config.imitation_iterations` > 0 (and no `init_from`), the run starts from the imitation start of
+  train/imitation.py; `imitation_fn` receives each of its iterations' rows.
   """
   del environment
   if plan is None:
     raise BoxstepError("train: a plan is needed (its task and its sampling regions)")
   config = config or TrainConfig()
   with jax.enable_x64(config.float64):
-    return _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_from, init_checkpoint)
+    return _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_from, init_checkpoint,
+                  imitation_fn)
 
 
 def _check_same_inputs(config: TrainConfig, params, normalizer, source: str) -> None:
@@ -360,9 +363,36 @@ def _warm_start(trainer: Trainer, state: TrainState, params, normalizer) -> Trai
   return jax.device_put(state, trainer.replicated)
 
 
-def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_from, init_checkpoint):
+def validation(trainer: Trainer, state: TrainState) -> dict:
+  """The validation figures of `state` (a metrics.jsonl row's validation keys)."""
+  row = {"validation_loss": float(trainer.validation_loss(state))}
+  if trainer.config.validation_rollout_steps:
+    error, success = trainer.validation_final_error(state, trainer.config.validation_rollout_steps)
+    row.update(validation_final_error=float(error), validation_success=float(success))
+  return row
+
+
+def _imitation_start(trainer: Trainer, state: TrainState, run, progress) -> TrainState:
+  """`state` with the parameters of the imitation start (train/imitation.py) and a fresh optimizer; its
+  iterations go to the run's imitation.jsonl, and the start to its `start` checkpoint (`boxstep eval
+  --checkpoint start`), with its validation: the run's best checkpoint is the start until an epoch beats it."""
+  from train.imitation import IMITATION_LOG, Imitation
+
+  params, history = Imitation(trainer).run(state, jax.random.fold_in(trainer.init_key, 1), progress)
+  state = _warm_start(trainer, state, params, None)
+  if run is not None:
+    (run.path / IMITATION_LOG).write_text("".join(json.dumps(row) + "\n" for row in history))
+    # Validated as an epoch is, so that an epoch becomes the best checkpoint only if it beats the start.
+    run.save_start(state, validation(trainer, state)[trainer.config.best_metric])
+  return state
+
+
+def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_from, init_checkpoint,
+           imitation_fn):
   record = None
   if init_from is not None:
+    if config.imitation_iterations:
+      raise BoxstepError("--init-from and imitation_iterations both choose where the run starts: pass one of them")
     if resume:
       raise BoxstepError("--init-from starts a new run and --resume continues one: pass one of them")
     # Read before anything is built or written: a bad source costs no compile and leaves no run behind.
@@ -374,6 +404,17 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_f
     state = _warm_start(trainer, state, params, normalizer)
   run = (checkpoints.RunDirectory(checkpoint_dir, config, plan, resume=resume, init_from=record)
          if checkpoint_dir else None)
+  if config.imitation_iterations and record is None:
+    if run is None or not resume:
+      state = _imitation_start(trainer, state, run, imitation_fn)
+    elif run.latest.latest_step() is None:
+      # Killed before its first checkpoint: from the saved start, or (killed during the imitation) a new one,
+      # the same as the first (same seed).
+      if checkpoints.checkpoint_steps(run.path)[checkpoints.START]:
+        params, _, _, _, _ = checkpoints.load_policy(run.path, checkpoints.START)
+        state = _warm_start(trainer, state, params, None)
+      else:
+        state = _imitation_start(trainer, state, run, imitation_fn)
   if run is not None and resume:
     source = run.init_from
     if source is not None and run.latest.latest_step() is None:
@@ -408,10 +449,7 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_f
       final = epoch == config.epochs - 1 or out_of_time
       validate = epoch % config.validation_every == 0 or final
       if validate:
-        row["validation_loss"] = float(trainer.validation_loss(state))
-        if config.validation_rollout_steps:
-          error, success = trainer.validation_final_error(state, config.validation_rollout_steps)
-          row.update(validation_final_error=float(error), validation_success=float(success))
+        row.update(validation(trainer, state))
       history.append(row)
       if run is not None:
         run.log(row)
