@@ -15,6 +15,8 @@ from boxstep_brax.render import RenderUnavailable, draw_task, render_frames, squ
 from boxstep_brax.task import TaskSpec
 
 GUIDED, UNGUIDED, TRACKING = "tab:orange", "tab:blue", "cyan"
+IMITATION = "tab:purple"  # guided from the imitation start (train/imitation.py): not in the paper's figures
+COLORS = {"guided": GUIDED, "unguided": UNGUIDED, "guided_imitation": IMITATION}
 PAPER_WINDOW = 25  # Fig. 3's averaging window
 
 
@@ -36,9 +38,11 @@ def _zoom(ax, task: TaskSpec, poses: np.ndarray) -> None:
 
 
 def figure2(path: str | Path, task: TaskSpec, guided: np.ndarray, unguided: np.ndarray,
-            tracking: np.ndarray | None = None, tracking_no_relocation: np.ndarray | None = None) -> Path:
+            tracking: np.ndarray | None = None, tracking_no_relocation: np.ndarray | None = None,
+            imitation: np.ndarray | None = None) -> Path:
   """Final box poses (x, z, θ) of guided (orange) and unguided (blue) episodes over the step; the tracking
-  baseline with relocation in cyan (without relocation: cyan outline)."""
+  baseline with relocation in cyan (without relocation: cyan outline); guided from the imitation start in
+  purple, where given."""
   from matplotlib.lines import Line2D
   from matplotlib.patches import Patch
 
@@ -51,6 +55,13 @@ def figure2(path: str | Path, task: TaskSpec, guided: np.ndarray, unguided: np.n
   handles = [Line2D([], [], color="red", ls="--", label="start"), Line2D([], [], color="green", ls="--",
              label="goal"), Patch(color=GUIDED, alpha=0.6, label=f"guided ({len(guided)} episodes)"),
              Patch(color=UNGUIDED, alpha=0.6, label=f"unguided ({len(unguided)} episodes)")]
+  shown = [guided[:, :3], unguided[:, :3]]
+  if imitation is not None:
+    imitation = np.atleast_2d(imitation)
+    draw_task(ax, task, [p for p in imitation if np.all(np.isfinite(p))], box_color=IMITATION, alpha=0.35,
+              start_goal=False)
+    handles.append(Patch(color=IMITATION, alpha=0.6, label=f"guided, imitation start ({len(imitation)} episodes)"))
+    shown.append(imitation[:, :3])
   if tracking is not None:
     draw_task(ax, task, [tracking], box_color=TRACKING, alpha=0.8, start_goal=False)
     handles.append(Patch(color=TRACKING, label="CMGMP tracking, EE relocation"))
@@ -58,7 +69,7 @@ def figure2(path: str | Path, task: TaskSpec, guided: np.ndarray, unguided: np.n
     o = square_outline(tracking_no_relocation, task.box_half)
     ax.plot(o[:, 0], o[:, 1], color=TRACKING, lw=2)
     handles.append(Line2D([], [], color=TRACKING, lw=2, label="CMGMP tracking, no relocation"))
-  _zoom(ax, task, np.concatenate([guided[:, :3], unguided[:, :3]]))
+  _zoom(ax, task, np.concatenate(shown))
   ax.legend(handles=handles, loc="upper left", fontsize=8, ncol=2)
   ax.set_title("Fig. 2: final box positions")
   return _save(fig, path)
@@ -82,10 +93,10 @@ def figure3(path: str | Path, histories: dict[str, list[list[dict]]]) -> Path:
   """Training and validation loss per epoch, guided and unguided (one panel each: the two losses weigh
   different terms of eq. (1), so their scales differ), every seed, smoothed."""
   plt = _pyplot()
-  modes = [m for m in ("guided", "unguided") if histories.get(m)]
+  modes = [m for m in COLORS if histories.get(m)]
   fig, axes = plt.subplots(1, len(modes), figsize=(6 * len(modes), 3.6), squeeze=False)
   for ax, mode in zip(axes[0], modes):
-    color = GUIDED if mode == "guided" else UNGUIDED
+    color = COLORS[mode]
     windows, val_windows = set(), set()
     for i, hist in enumerate(histories[mode]):
       ep = np.array([r["epoch"] for r in hist])
@@ -104,7 +115,7 @@ def figure3(path: str | Path, histories: dict[str, list[list[dict]]]) -> Path:
     ax.set_yscale("log")
     ax.set_xlabel("epoch")
     ax.set_ylabel("loss (−mean reward, eq. 1)")
-    ax.set_title(f"{mode}, {len(histories[mode])} seed(s)\nmoving average over "
+    ax.set_title(f"{mode.replace('_', ', ')}, {len(histories[mode])} seed(s)\nmoving average over "
                  f"{'/'.join(str(w) for w in sorted(windows))} epochs (training), "
                  f"{'/'.join(str(w) for w in sorted(val_windows)) or '-'} points (validation)", fontsize=10)
     ax.legend(fontsize=8)
@@ -112,8 +123,9 @@ def figure3(path: str | Path, histories: dict[str, list[list[dict]]]) -> Path:
   return _save(fig, path)
 
 
-def figure4(path: str | Path, task: TaskSpec, trajectory: np.ndarray, snapshots: int = 10) -> Path:
-  """Box outlines at evenly spaced times of one guided rollout (T, 12), darker = later."""
+def figure4(path: str | Path, task: TaskSpec, trajectory: np.ndarray, snapshots: int = 10,
+            policy: str = "guided") -> Path:
+  """Box outlines at evenly spaced times of one rollout (T, 12) of the `policy` named, darker = later."""
   plt = _pyplot()
   fig, ax = plt.subplots(figsize=(10, 3.4))
   draw_task(ax, task)
@@ -123,7 +135,7 @@ def figure4(path: str | Path, task: TaskSpec, trajectory: np.ndarray, snapshots:
     o = square_outline(trajectory[k, :3], task.box_half)
     ax.plot(o[:, 0], o[:, 1], color=cmap(0.35 + 0.65 * j / max(1, len(idx) - 1)), lw=1.5)
   _zoom(ax, task, trajectory[idx, :3])
-  ax.set_title(f"Fig. 4: one guided rollout, {len(idx)} states over {len(trajectory) - 1} control steps "
+  ax.set_title(f"Fig. 4: one {policy} rollout, {len(idx)} states over {len(trajectory) - 1} control steps "
                "(darker = later)")
   return _save(fig, path)
 

@@ -1,10 +1,15 @@
 """`boxstep reproduce [--scale quick|cpu|paper|test] [--seeds K] --out results/DIR`: Table 3 and Figures 2-4.
 
-Stages: plan (CMGMP) → train guided and unguided (per seed) → the two tracking baselines → evaluate every
-run from the same G1 validation states → table3.md / table3.json, fig2-4 PNGs, a video, reproduce.json.
+Stages: plan (CMGMP) → train guided, unguided and guided from the imitation start (per seed) → the two
+tracking baselines → evaluate every run from the same G1 validation states → table3.md / table3.json, fig2-4
+PNGs, a video, reproduce.json.
+
+Table 3 gets a fifth column the paper does not have: guided training from the imitation start
+(train/imitation.py, the scale's `imitation` overrides), beside the paper's guided column, which starts from
+random weights as the paper does.
 
   DIR/plan.npz, plan.png          the plan every run trains against
-  DIR/runs/{guided,unguided}_s{K}/ run directories (boxstep eval --run works on them)
+  DIR/runs/{guided,unguided,guided_imitation}_s{K}/  run directories (boxstep eval --run works on them)
   DIR/eval/*.json                 each run's evaluation (as `boxstep eval --json` writes it)
   DIR/baselines.json              the tracking baselines
   DIR/table3.md, table3.json      Table 3 beside the paper's numbers
@@ -36,7 +41,9 @@ from eval.scales import SCALES, get_scale
 # Table 3 of the paper: final position error (m).
 PAPER = {"cmgmp_relocation": 0.0707, "cmgmp_no_relocation": 0.8945, "unguided": 2.5306, "guided": 0.0305}
 COLUMNS = (("cmgmp_relocation", "CMGMP, EE relocation"), ("cmgmp_no_relocation", "CMGMP, no relocation"),
-           ("unguided", "Unguided"), ("guided", "Guided"))
+           ("unguided", "Unguided"), ("guided", "Guided"), ("guided_imitation", "Guided, imitation start"))
+# The trained kinds of run: (kind, mode); guided_imitation adds the scale's `imitation` overrides.
+KINDS = (("guided", "guided"), ("unguided", "unguided"), ("guided_imitation", "guided"))
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -98,7 +105,7 @@ def mean_std(values) -> dict:
 
 
 def table3(results: dict) -> dict:
-  """The four columns: each the mean ± std over seeds of that seed's mean final error, and success rate."""
+  """The columns: each the mean ± std over seeds of that seed's mean final error, and success rate."""
   from eval.rollout import END_PLACES
   table = {}
   for key, _ in COLUMNS:
@@ -106,7 +113,7 @@ def table3(results: dict) -> dict:
     table[key] = {"position_error": mean_std([r["position_error_mean"] for r in rows]),
                   "success_rate": mean_std([r["success_rate"] for r in rows]),
                   "success_at_rest_rate": mean_std([r["success_at_rest_rate"] for r in rows]),
-                  "episodes_per_seed": rows[0]["episodes"], "paper_position_error": PAPER[key],
+                  "episodes_per_seed": rows[0]["episodes"], "paper_position_error": PAPER.get(key),
                   "end_place_counts": {p: sum(r["end_place_counts"][p] for r in rows) for p in END_PLACES}}
   return table
 
@@ -124,7 +131,7 @@ def table3_markdown(table: dict, scale: dict, hardware: str) -> str:
       head, rule,
       row("this reproduction, mean ± std over seeds",
           lambda c: f"{c['position_error']['mean']:.4f} ± {c['position_error']['std']:.4f}"),
-      row("paper", lambda c: f"{c['paper_position_error']:.4f}"),
+      row("paper", lambda c: "—" if c["paper_position_error"] is None else f"{c['paper_position_error']:.4f}"),
       row(f"success rate (error < {scale['success_threshold']:g} m), mean ± std",
           lambda c: f"{100 * c['success_rate']['mean']:.1f} ± {100 * c['success_rate']['std']:.1f} %"),
       row("of them at rest (the box moved < 1 cm in the last second), mean ± std",
@@ -136,7 +143,9 @@ def table3_markdown(table: dict, scale: dict, hardware: str) -> str:
       f"Policies: {scale['eval']['episodes']} episodes per seed from G1 validation states (seed "
       f"{scale['eval']['seed']}), {scale['eval']['horizon']} control steps each; a seed's number is its mean "
       "over episodes. Baselines: the plan tracked once from its first state by PD position control of the "
-      "finger (deterministic, so their std over seeds is 0). std is the population std (ddof 0).",
+      "finger (deterministic, so their std over seeds is 0). std is the population std (ddof 0). "
+      "\"Guided, imitation start\" is not in the paper: guided training whose policy starts from DAgger "
+      "imitation of a PD controller tracking the plan's targets (train/imitation.py), not from random weights.",
       f"Hardware: {hardware}.",
   ]
   if scale["name"] == "test":
@@ -171,6 +180,7 @@ def run(args) -> int:
   # Validated before anything is written; the effective settings replace the preset's in the record.
   scale["train"] = TrainConfig.create(overrides=args.set, **scale["train"]).model_dump(
       include=set(scale["train"]) | set_keys)
+  TrainConfig.create(**{**scale["train"], **scale["imitation"]}, mode="guided")  # the imitation column's too
   from boxstep_brax.task import load_task_file
   from planners.rrt import check_task_plannable
   task = load_task_file(args.task)
@@ -196,8 +206,9 @@ def run(args) -> int:
 
   from eval.evaluate import hardware
 
-  configs = {(mode, seed): TrainConfig.create(**scale["train"], mode=mode, seed=seed)
-             for seed in range(scale["seeds"]) for mode in ("guided", "unguided")}
+  configs = {(kind, seed): TrainConfig.create(**{**scale["train"], **(scale["imitation"] if kind == "guided_imitation"
+                                                                      else {})}, mode=mode, seed=seed)
+             for seed in range(scale["seeds"]) for kind, mode in KINDS}
   hw = hardware()
   print(f"boxstep reproduce, scale {scale['name']} on {hw}:")
   print(json.dumps({k: v for k, v in scale.items() if k != "name"}, sort_keys=True))
@@ -230,14 +241,15 @@ def run(args) -> int:
         f"{out / 'plan.npz'}")
 
   # 2. Training.
-  stages.start("train", f"training {len(configs)} runs ({scale['seeds']} seed(s) × guided, unguided), "
+  stages.start("train", f"training {len(configs)} runs ({scale['seeds']} seed(s) × guided, unguided, guided "
+               f"from the imitation start), "
                f"|B|={scale['train']['batch_size']}, N={scale['train']['horizon']}, "
                f"{scale['train']['epochs']} epochs each")
-  histories: dict[str, list] = {"guided": [], "unguided": []}
+  histories: dict[str, list] = {kind: [] for kind, _ in KINDS}
   run_dirs = {}
-  for (mode, seed), config in configs.items():
-    run_dirs[mode, seed] = out / "runs" / f"{mode}_s{seed}"
-    histories[mode].append(_train_one(plan, config, run_dirs[mode, seed], args.no_progress))
+  for (kind, seed), config in configs.items():
+    run_dirs[kind, seed] = out / "runs" / f"{kind}_s{seed}"
+    histories[kind].append(_train_one(plan, config, run_dirs[kind, seed], args.no_progress, kind))
 
   # 3. Baselines.
   stages.start("baselines", "tracking the plan with PD position control, with and without relocation")
@@ -257,16 +269,17 @@ def run(args) -> int:
   from eval.evaluate import evaluate_policy, run_report
   from train.checkpoints import load_policy
   (out / "eval").mkdir(exist_ok=True)
-  evals = {"guided": [], "unguided": []}
+  evals = {kind: [] for kind, _ in KINDS}
   trajectories = {}
-  for (mode, seed), run_dir in run_dirs.items():
+  for (kind, seed), run_dir in run_dirs.items():
     params, normalizer, config, _, epoch = load_policy(run_dir, "best")
     metrics, x0, traj = evaluate_policy(params, normalizer, config, plan, **scale["eval"])
     metrics = run_report(run_dir, "best", epoch, config, metrics, x0)
-    _write_json(out / "eval" / f"{mode}_s{seed}.json", metrics)
-    evals[mode].append(metrics)
-    trajectories[mode, seed] = traj
-    print(f"      {mode} seed {seed} (epoch {epoch}): error {metrics['position_error_mean']:.4f} ± "
+    _write_json(out / "eval" / f"{kind}_s{seed}.json", metrics)
+    evals[kind].append(metrics)
+    trajectories[kind, seed] = traj
+    at = "the imitation start" if epoch < 0 else f"epoch {epoch}"
+    print(f"      {kind} seed {seed} ({at}): error {metrics['position_error_mean']:.4f} ± "
           f"{metrics['position_error_std']:.4f} m over episodes, success {100 * metrics['success_rate']:.0f} %")
 
   # 5. Table 3.
@@ -286,20 +299,24 @@ def run(args) -> int:
   from eval import figures
   final = {m: np.concatenate([trajectories[m, s][:, -1, :3] for s in range(scale["seeds"])]) for m in evals}
   files = [figures.figure2(out / "fig2_final_positions.png", plan.task, final["guided"], final["unguided"],
-                           tracks["relocation"][-1, :3], tracks["no_relocation"][-1, :3]),
+                           tracks["relocation"][-1, :3], tracks["no_relocation"][-1, :3],
+                           imitation=final["guided_imitation"]),
            figures.figure3(out / "fig3_losses.png", histories)]
-  # Fig. 4 and the video show the guided episode (seed 0) that ended nearest the goal.
-  errors = np.asarray(evals["guided"][0]["position_error"])
+  # Fig. 4 and the video show the episode (seed 0) that ended nearest the goal, of whichever guided kind has the
+  # lower mean error (the paper's Fig. 4 shows its guided policy doing the task).
+  shown = min(("guided", "guided_imitation"), key=lambda k: np.nan_to_num(evals[k][0]["position_error_mean"],
+                                                                          nan=np.inf))
+  errors = np.asarray(evals[shown][0]["position_error"])
   best = int(np.nanargmin(errors)) if np.isfinite(errors).any() else 0
-  traj = np.concatenate([np.asarray(evals["guided"][0]["initial_states"])[best][None], trajectories["guided", 0][best]])
-  files.append(figures.figure4(out / "fig4_timelapse.png", plan.task, traj))
+  traj = np.concatenate([np.asarray(evals[shown][0]["initial_states"])[best][None], trajectories[shown, 0][best]])
+  files.append(figures.figure4(out / "fig4_timelapse.png", plan.task, traj, policy=shown.replace("_", ", ")))
   v = scale["video"]
   frames, renderer = figures.video_frames(plan.task, traj[::v["every"]], v["width"], v["height"])
   files.append(figures.write_video(out / "guided_rollout", frames, fps=v["fps"]))
   stages.finish()
 
   record.update(finished=True, total_wall_s=round(time.perf_counter() - t_all, 2), video_renderer=renderer,
-                video_episode={"seed": 0, "episode": best, "position_error": float(errors[best])},
+                video_episode={"kind": shown, "seed": 0, "episode": best, "position_error": float(errors[best])},
                 files=sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file() and "runs" not in p.parts))
   _write_json(out / "reproduce.json", record)
   print("outputs:")
@@ -308,12 +325,12 @@ def run(args) -> int:
   return 0
 
 
-def _train_one(plan, config, run_dir: Path, no_progress: bool) -> list[dict]:
+def _train_one(plan, config, run_dir: Path, no_progress: bool, kind: str) -> list[dict]:
   from tqdm import tqdm
 
   from train.trainer import train
 
-  label = f"{config.mode} seed {config.seed}"
+  label = f"{kind} seed {config.seed}"
   bar = tqdm(total=config.epochs, desc=f"      {label}", unit="epoch", disable=no_progress, dynamic_ncols=True,
              file=sys.stderr)
 
@@ -330,8 +347,14 @@ def _train_one(plan, config, run_dir: Path, no_progress: bool) -> list[dict]:
   if resume:
     from train.checkpoints import checkpoint_steps
     bar.update(max(checkpoint_steps(run_dir)["latest"], default=-1) + 1)
+  def imitation(row):
+    if no_progress or row["iteration"] + 1 == config.imitation_iterations:
+      bar.write(f"      {label} imitation {row['iteration'] + 1}/{config.imitation_iterations}: validation final "
+                f"error {row['validation_final_error']:.3g} m")
+
   try:
-    train(plan=plan, config=config, progress_fn=progress, checkpoint_dir=run_dir, resume=resume)
+    train(plan=plan, config=config, progress_fn=progress, checkpoint_dir=run_dir, resume=resume,
+          imitation_fn=imitation)
   finally:
     bar.close()
   # The run's whole log, the epochs of earlier invocations included.

@@ -21,6 +21,14 @@ evaluation settings. Seeds default to `seeds`; `--seeds K` replaces it.
          .validation_rollout_steps): timed alone on 2 CPU cores, an 18.6 s compile, then 1.2-1.4 s a
          validation of 16 states.
 - paper: GPU-sized: the batch and epochs of a real run, three seeds (Table 3's mean ± std over seeds).
+
+Each scale's `imitation` holds the overrides, on top of its `train`, of Table 3's fifth column: guided training
+from the imitation start (train/imitation.py; a deviation from the paper, whose guided column starts from random
+weights). Measured at the quick batch (2026-12-16, 2 CPU cores, results/cpu-2026-12-16-imitation-start): 24
+iterations take ~7 min; guided APG from the start at a learning rate of 1e-4 (the quick scale's is 1e-3) lost the
+task within 30 epochs (while eq. (1) fell), at 1e-5 it kept every validation box at the goal over 100 epochs, its final
+error drifting up from a few mm to ~1 cm. So the column trains 100 epochs at 1e-5, and its best checkpoint
+(by the 15-s validation, the start included) is the start or an early epoch.
 """
 
 from __future__ import annotations
@@ -33,6 +41,8 @@ SCALES: dict[str, dict] = {
     "test": {
         "train": {"batch_size": 4, "horizon": 4, "epochs": 4, "validation_size": 4, "validation_every": 2,
                   "checkpoint_every": 2, "solver_iterations": 1},
+        "imitation": {"imitation_iterations": 1, "imitation_episodes": 2, "imitation_steps": 10,
+                      "imitation_fit_steps": 5, "relocation_transit_speed": 0.5, "episode_transits": True},
         "seeds": 1,
         "eval": {"episodes": 2, "horizon": 20, "seed": 0},
         "baseline": {"settle_steps": 10},
@@ -43,6 +53,8 @@ SCALES: dict[str, dict] = {
     "quick": {
         "train": {"batch_size": 32, "horizon": 32, "epochs": 150, "validation_size": 16, "validation_every": 10,
                   "checkpoint_every": 25, "dagger_stride": 8, "validation_rollout_steps": 750},
+        "imitation": {"imitation_iterations": 24, "relocation_transit_speed": 0.5, "episode_transits": True,
+                      "learning_rate": 1e-5, "epochs": 100},
         "seeds": 1,
         "eval": {"episodes": 16, "horizon": 750, "seed": 0},
         "baseline": {"settle_steps": 150},
@@ -53,6 +65,8 @@ SCALES: dict[str, dict] = {
     "paper": {
         "train": {"batch_size": 1024, "horizon": 64, "epochs": 1500, "validation_size": 128,
                   "validation_every": 10, "checkpoint_every": 100, "validation_rollout_steps": 750},
+        "imitation": {"imitation_iterations": 24, "relocation_transit_speed": 0.5, "episode_transits": True,
+                      "learning_rate": 1e-5, "epochs": 100},
         "seeds": 3,
         "eval": {"episodes": 128, "horizon": 750, "seed": 0},
         "baseline": {"settle_steps": 150},

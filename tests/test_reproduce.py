@@ -12,7 +12,7 @@ import pytest
 
 from boxstep.cli import main
 from boxstep_brax import DEFAULT_TASK
-from eval.reproduce import PAPER
+from eval.reproduce import COLUMNS, PAPER
 from eval.scales import SCALES, get_scale
 
 
@@ -27,29 +27,34 @@ def results(tmp_path_factory):
 def test_reproduce_writes_every_promised_file(results):
   for name in ("plan.npz", "plan.png", "table3.md", "table3.json", "baselines.json", "reproduce.json",
                "fig2_final_positions.png", "fig3_losses.png", "fig4_timelapse.png",
-               "eval/guided_s0.json", "eval/unguided_s0.json"):
+               "eval/guided_s0.json", "eval/unguided_s0.json", "eval/guided_imitation_s0.json",
+               "runs/guided_imitation_s0/imitation.jsonl"):
     assert (results / name).is_file() and (results / name).stat().st_size > 0, name
   videos = list(results.glob("guided_rollout.*"))
   assert len(videos) == 1 and videos[0].suffix in (".mp4", ".gif") and videos[0].stat().st_size > 0
-  for mode in ("guided", "unguided"):
-    assert (results / "runs" / f"{mode}_s0" / "checkpoints" / "latest").is_dir()
+  for kind in ("guided", "unguided", "guided_imitation"):
+    assert (results / "runs" / f"{kind}_s0" / "checkpoints" / "latest").is_dir()
+  assert (results / "runs" / "guided_imitation_s0" / "checkpoints" / "start").is_dir()
+  assert not (results / "runs" / "guided_s0" / "checkpoints" / "start").exists()
   for png in results.glob("*.png"):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_table3_has_the_four_columns_beside_the_papers_numbers(results):
+def test_table3_has_the_papers_four_columns_and_the_imitation_start(results):
   t = json.loads((results / "table3.json").read_text())
-  assert set(t["columns"]) == set(PAPER)
+  assert set(t["columns"]) == set(PAPER) | {"guided_imitation"} == {k for k, _ in COLUMNS}
   for key, col in t["columns"].items():
-    assert col["paper_position_error"] == PAPER[key]
+    assert col["paper_position_error"] == PAPER.get(key)
     assert set(col["position_error"]) >= {"mean", "std", "n", "per_seed"}
     assert col["position_error"]["n"] == 1 and 0.0 <= col["success_rate"]["mean"] <= 1.0
     assert sum(col["end_place_counts"].values()) == col["episodes_per_seed"]
     assert 0.0 <= col["success_at_rest_rate"]["mean"] <= col["success_rate"]["mean"]
-  guided_eval = json.loads((results / "eval" / "guided_s0.json").read_text())
-  assert t["columns"]["guided"]["position_error"]["mean"] == pytest.approx(guided_eval["position_error_mean"])
+  for kind in ("guided", "guided_imitation"):
+    evaluated = json.loads((results / "eval" / f"{kind}_s0.json").read_text())
+    assert t["columns"][kind]["position_error"]["mean"] == pytest.approx(evaluated["position_error_mean"])
   md = (results / "table3.md").read_text()
-  for number in ("0.0707", "0.8945", "2.5306", "0.0305", "EE relocation", "success rate", "at rest", "boxes ended"):
+  for number in ("0.0707", "0.8945", "2.5306", "0.0305", "EE relocation", "success rate", "at rest", "boxes ended",
+                 "imitation start"):
     assert number in md
 
 
@@ -124,6 +129,7 @@ def test_reproduce_refuses_zero_seeds(tmp_path, capsys):
 
 @pytest.mark.parametrize("item, words", [("mode=unguided", "mode"), ("seed=3", "seed"),
                                           ("dagger_rollouts=3", "must divide batch_size"),
+                                          ("normalize_observations=true", "imitation_iterations needs"),
                                           ("colour=red", "unknown")])
 def test_reproduce_refuses_a_bad_set_before_writing(tmp_path, capsys, item, words):
   assert main(["reproduce", "--scale", "test", "--set", item, "--out", str(tmp_path / "r")]) == 2
@@ -137,5 +143,6 @@ def test_scales_are_data_with_train_and_eval_settings():
   for name in SCALES:
     s = get_scale(name)
     TrainConfig.create(**s["train"], mode="guided")  # every override is a valid config key and value
+    assert TrainConfig.create(**{**s["train"], **s["imitation"]}, mode="guided").imitation_iterations > 0
     assert {"episodes", "horizon", "seed"} <= set(s["eval"]) and s["seeds"] >= 1
   assert get_scale("paper", seeds=5)["seeds"] == 5 and SCALES["paper"]["seeds"] == 3
