@@ -53,7 +53,15 @@ echo "train rc ${PIPESTATUS[0]}, $(( $(date +%s) - start )) s" | tee -a "$OUT/tr
 # and the run is what the next call needs (2026-12-16: an H200 call lost its run to evaluations past the limit).
 tar czf "$OUT/$name.tgz" -C runs "$name"
 tar czf "$OUT/jax_cache.tgz" -C /tmp/jax_cache .
-for ck in best latest; do
+# A run with an imitation start (imitation_iterations > 0): when its start checkpoint was written, from the
+# run's creation (time-to-solve, issue 8), and its evaluation too.
+cks=(best latest)
+if [ -d "runs/$name/checkpoints/start" ]; then
+  cks=(start best latest)
+  echo "start checkpoint $(( $(stat -c %Y "runs/$name/checkpoints/start") - $(stat -c %Y "runs/$name/config.json") )) s" \
+    "after the run began" | tee -a "$OUT/train.log"
+fi
+for ck in "${cks[@]}"; do
   python3 -m boxstep.cli eval --run "runs/$name" --checkpoint $ck --episodes "$episodes" \
     --json "$OUT/eval_$ck.json" 2>&1 | grep -v -i -E "warn|warp" | tail -6 | tee -a "$OUT/train.log"
 done

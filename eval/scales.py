@@ -10,7 +10,8 @@ evaluation settings. Seeds default to `seeds`; `--seeds K` replaces it.
          nothing about the method.
 - quick: CPU-sized: small batches, 150 epochs; a first look at the gap, not a trained policy. Measured on 2
          idle cores (2026-12-15, with dagger_stride = 8 and the validation rollouts): 10.0 min in all, 9.0 of
-         them training; 12.6 min on 2026-12-16 with remat_steps on, on a slower day (13.1 min without).
+         them training; 12.6 min on 2026-12-16 with remat_steps on, on a slower day (13.1 min without); 20.7 min
+         on 2026-12-17 with the fifth column below (bench/RESULTS.md).
          dagger_stride = 8: a DAgger batch of 32 states spans 256 control steps (5 s), so that DAgger reaches
          the states past the riser (train/reset.py).
 - cpu:   the same batches, 3000 epochs. Measured (2026-12-15, 2 cores): guided 76 min of training on cores
@@ -26,8 +27,8 @@ Each scale's `imitation` holds the overrides, on top of its `train`, of Table 3'
 from the imitation start (train/imitation.py; a deviation from the paper, whose guided column starts from random
 weights). Measured at the quick batch (2026-12-16, 2 CPU cores, results/cpu-2026-12-16-imitation-start): 24
 iterations take ~7 min; guided APG from the start at a learning rate of 1e-4 (the quick scale's is 1e-3) lost the
-task within 30 epochs (while eq. (1) fell), at 1e-5 it kept every validation box at the goal over 100 epochs, its final
-error drifting up from a few mm to ~1 cm. So the column trains 100 epochs at 1e-5, and its best checkpoint
+task within 30 epochs (while eq. (1) fell), at 1e-5 it kept every validation box at the goal over 100 epochs, its
+final error drifting up from a few mm to ~1 cm. So the column trains 100 epochs at 1e-5, and its best checkpoint
 (by the 15-s validation, the start included) is the start or an early epoch.
 """
 
