@@ -105,10 +105,12 @@ def mean_std(values) -> dict:
 
 
 def table3(results: dict) -> dict:
-  """The columns: each the mean ± std over seeds of that seed's mean final error, and success rate."""
+  """The columns of `results` (COLUMNS' keys; a results dict without the imitation-start column, as a notebook
+  builds, gives the paper's four): each the mean ± std over seeds of that seed's mean final error, and success
+  rate."""
   from eval.rollout import END_PLACES
   table = {}
-  for key, _ in COLUMNS:
+  for key in (k for k, _ in COLUMNS if k in results):
     rows = results[key]
     table[key] = {"position_error": mean_std([r["position_error_mean"] for r in rows]),
                   "success_rate": mean_std([r["success_rate"] for r in rows]),
@@ -120,11 +122,12 @@ def table3(results: dict) -> dict:
 
 def table3_markdown(table: dict, scale: dict, hardware: str) -> str:
   from eval.rollout import END_PLACES
-  head = "| | " + " | ".join(label for _, label in COLUMNS) + " |"
-  rule = "|---|" + "---|" * len(COLUMNS)
+  columns = [(k, label) for k, label in COLUMNS if k in table]
+  head = "| | " + " | ".join(label for _, label in columns) + " |"
+  rule = "|---|" + "---|" * len(columns)
 
   def row(name, fmt):
-    return f"| {name} | " + " | ".join(fmt(table[k]) for k, _ in COLUMNS) + " |"
+    return f"| {name} | " + " | ".join(fmt(table[k]) for k, _ in columns) + " |"
 
   lines = [
       f"# Table 3: final box position error to the goal (m), scale `{scale['name']}`", "",
@@ -143,9 +146,10 @@ def table3_markdown(table: dict, scale: dict, hardware: str) -> str:
       f"Policies: {scale['eval']['episodes']} episodes per seed from G1 validation states (seed "
       f"{scale['eval']['seed']}), {scale['eval']['horizon']} control steps each; a seed's number is its mean "
       "over episodes. Baselines: the plan tracked once from its first state by PD position control of the "
-      "finger (deterministic, so their std over seeds is 0). std is the population std (ddof 0). "
-      "\"Guided, imitation start\" is not in the paper: guided training whose policy starts from DAgger "
-      "imitation of a PD controller tracking the plan's targets (train/imitation.py), not from random weights.",
+      "finger (deterministic, so their std over seeds is 0). std is the population std (ddof 0)."
+      + (" \"Guided, imitation start\" is not in the paper: guided training whose policy starts from DAgger "
+         "imitation of a PD controller tracking the plan's targets (train/imitation.py), not from random weights."
+         if "guided_imitation" in table else ""),
       f"Hardware: {hardware}.",
   ]
   if scale["name"] == "test":

@@ -146,3 +146,15 @@ def test_scales_are_data_with_train_and_eval_settings():
     assert TrainConfig.create(**{**s["train"], **s["imitation"]}, mode="guided").imitation_iterations > 0
     assert {"episodes", "horizon", "seed"} <= set(s["eval"]) and s["seeds"] >= 1
   assert get_scale("paper", seeds=5)["seeds"] == 5 and SCALES["paper"]["seeds"] == 3
+
+
+def test_table3_of_the_papers_four_columns_alone():
+  """A results dict without the imitation-start column (as notebook 03 builds one) gives the paper's four."""
+  from eval.reproduce import table3, table3_markdown
+  row = {"position_error_mean": 0.1, "success_rate": 0.5, "success_at_rest_rate": 0.5, "episodes": 2,
+         "end_place_counts": {"floor": 1, "short": 0, "goal": 1, "past": 0}}
+  table = table3({key: [row] for key in PAPER})
+  assert set(table) == set(PAPER)
+  md = table3_markdown(table, {"name": "quick", "success_threshold": 0.05,
+                               "eval": {"episodes": 2, "seed": 0, "horizon": 3}}, "cpu")
+  assert "imitation" not in md and md.splitlines()[2].count("|") == len(PAPER) + 2
