@@ -113,7 +113,7 @@ def test_imitation_start_logs_its_iterations_and_moves_the_parameters(trainer, t
   with jax.enable_x64(True):
     run = RunDirectory(tmp_path / "run", trainer.config, trainer.plan)
     start = trainer.init_state()
-    state = _imitation_start(trainer, start, run, rows.append)
+    state = _imitation_start(trainer, start, trainer.config, run, rows.append)
   assert [r["iteration"] for r in rows] == [0, 1] and [r["beta"] for r in rows] == [1.0, 0.5]
   assert rows[-1]["labelled_states"] == 2 * 4 * 40 // 2
   assert all(np.isfinite(r["fit_loss"]) and np.isfinite(r["validation_final_error"]) for r in rows)
@@ -124,7 +124,7 @@ def test_imitation_start_logs_its_iterations_and_moves_the_parameters(trainer, t
   assert max(moved) > 1e-2
   # The start is a checkpoint of its own, before epoch 0, which eval reads as `--checkpoint start`, and the
   # run's best until an epoch beats its validation.
-  assert run.best_value() == pytest.approx(validation(trainer, state)[trainer.config.best_metric])
+  assert run.best_value() == pytest.approx(validation(trainer, state, trainer.config)[trainer.config.best_metric])
   assert find_checkpoint(tmp_path / "run", "best") == ("start", 0)
   params, _, _, _, epoch = load_policy(tmp_path / "run", "start")
   assert epoch == -1

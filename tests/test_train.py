@@ -253,7 +253,7 @@ def test_a_spent_time_budget_ends_the_run_like_its_last_epoch(tiny_run, plan, tm
   _, _, metrics = train(plan=plan, config=budget, checkpoint_dir=out)
   assert metrics["stopped_by"] == "time_budget" and metrics["last_epoch"] == 0
   assert [r["epoch"] for r in metrics["history"]] == [0] and "validation_loss" in metrics["history"][0]
-  assert checkpoints.checkpoint_steps(out) == {"latest": [0], "best": [0]}
+  assert checkpoints.checkpoint_steps(out) == {"latest": [0], "best": [0], "start": []}  # no imitation start
   # A run stopped by its budget continues with another budget (or none): run-length settings may change.
   with pytest.raises(BoxstepError, match=r"different config \(learning_rate\)"):
     train(plan=plan, config=budget.model_copy(update={"learning_rate": 0.5}), checkpoint_dir=out, resume=True)

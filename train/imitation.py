@@ -127,8 +127,10 @@ def raw_input(params, mean, std):
 class Imitation:
   """The compiled pieces of a trainer's imitation start: mixed rollouts with expert labels, and the fit."""
 
-  def __init__(self, trainer):
-    config = trainer.config
+  def __init__(self, trainer, config=None):
+    # The run's config: a shared trainer (train.trainer.get_trainer) may hold another run's imitation and
+    # validation-length settings, which are not part of what it compiles.
+    config = trainer.config if config is None else config
     if not config.imitation_iterations:
       raise BoxstepError("imitation: imitation_iterations is 0")
     self.trainer, self.config = trainer, config

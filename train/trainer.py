@@ -363,27 +363,28 @@ def _warm_start(trainer: Trainer, state: TrainState, params, normalizer) -> Trai
   return jax.device_put(state, trainer.replicated)
 
 
-def validation(trainer: Trainer, state: TrainState) -> dict:
-  """The validation figures of `state` (a metrics.jsonl row's validation keys)."""
+def validation(trainer: Trainer, state: TrainState, config: TrainConfig) -> dict:
+  """The validation figures of `state` (a metrics.jsonl row's validation keys) under the run's `config` (not
+  `trainer.config`: runs that differ in the validation rollout's length share a trainer)."""
   row = {"validation_loss": float(trainer.validation_loss(state))}
-  if trainer.config.validation_rollout_steps:
-    error, success = trainer.validation_final_error(state, trainer.config.validation_rollout_steps)
+  if config.validation_rollout_steps:
+    error, success = trainer.validation_final_error(state, config.validation_rollout_steps)
     row.update(validation_final_error=float(error), validation_success=float(success))
   return row
 
 
-def _imitation_start(trainer: Trainer, state: TrainState, run, progress) -> TrainState:
+def _imitation_start(trainer: Trainer, state: TrainState, config: TrainConfig, run, progress) -> TrainState:
   """`state` with the parameters of the imitation start (train/imitation.py) and a fresh optimizer; its
   iterations go to the run's imitation.jsonl, and the start to its `start` checkpoint (`boxstep eval
   --checkpoint start`), with its validation: the run's best checkpoint is the start until an epoch beats it."""
   from train.imitation import IMITATION_LOG, Imitation
 
-  params, history = Imitation(trainer).run(state, jax.random.fold_in(trainer.init_key, 1), progress)
+  params, history = Imitation(trainer, config).run(state, jax.random.fold_in(trainer.init_key, 1), progress)
   state = _warm_start(trainer, state, params, None)
   if run is not None:
     (run.path / IMITATION_LOG).write_text("".join(json.dumps(row) + "\n" for row in history))
     # Validated as an epoch is, so that an epoch becomes the best checkpoint only if it beats the start.
-    run.save_start(state, validation(trainer, state)[trainer.config.best_metric])
+    run.save_start(state, validation(trainer, state, config)[config.best_metric])
   return state
 
 
@@ -406,7 +407,7 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_f
          if checkpoint_dir else None)
   if config.imitation_iterations and record is None:
     if run is None or not resume:
-      state = _imitation_start(trainer, state, run, imitation_fn)
+      state = _imitation_start(trainer, state, config, run, imitation_fn)
     elif run.latest.latest_step() is None:
       # Killed before its first checkpoint: from the saved start, or (killed during the imitation) a new one,
       # the same as the first (same seed).
@@ -414,7 +415,7 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_f
         params, _, _, _, _ = checkpoints.load_policy(run.path, checkpoints.START)
         state = _warm_start(trainer, state, params, None)
       else:
-        state = _imitation_start(trainer, state, run, imitation_fn)
+        state = _imitation_start(trainer, state, config, run, imitation_fn)
   if run is not None and resume:
     source = run.init_from
     if source is not None and run.latest.latest_step() is None:
@@ -449,7 +450,7 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_f
       final = epoch == config.epochs - 1 or out_of_time
       validate = epoch % config.validation_every == 0 or final
       if validate:
-        row.update(validation(trainer, state))
+        row.update(validation(trainer, state, config))
       history.append(row)
       if run is not None:
         run.log(row)
