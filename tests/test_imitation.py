@@ -46,10 +46,11 @@ def test_standardised_parameters_give_the_same_policy():
 
 
 @pytest.mark.parametrize("overrides, message", [
-    (["mode=unguided"], "needs mode guided"),
-    ([], "needs relocation_transit_speed > 0"),
-    (GUIDED_TRANSITS + ["normalize_observations=true"], "normalize_observations false"),
-    (GUIDED_TRANSITS + ["imitation_episodes=3"], "must be even"),
+    (["mode=unguided", "validation_rollout_steps=20"], "needs mode guided"),
+    (["validation_rollout_steps=20"], "needs relocation_transit_speed > 0"),
+    (GUIDED_TRANSITS + ["validation_rollout_steps=20", "normalize_observations=true"], "normalize_observations false"),
+    (GUIDED_TRANSITS + ["validation_rollout_steps=20", "imitation_episodes=3"], "must be even"),
+    (GUIDED_TRANSITS, "needs validation_rollout_steps > 0"),
 ])
 def test_config_refuses_an_imitation_it_cannot_do(overrides, message):
   with pytest.raises(BoxstepError, match=message):
@@ -58,7 +59,7 @@ def test_config_refuses_an_imitation_it_cannot_do(overrides, message):
 
 def test_imitation_and_init_from_are_refused_together(plan, tmp_path):
   from train.trainer import train
-  config = TrainConfig.create(overrides=["imitation_iterations=1"] + GUIDED_TRANSITS)
+  config = TrainConfig.create(overrides=["imitation_iterations=1", "validation_rollout_steps=20"] + GUIDED_TRANSITS)
   with pytest.raises(BoxstepError, match="--init-from and imitation_iterations"):
     train(plan=plan, config=config, init_from=tmp_path / "elsewhere")
   assert not any(tmp_path.iterdir())
@@ -92,7 +93,7 @@ def test_the_expert_brings_every_g1_box_to_the_goal_and_stops_it(trainer, plan):
 
 def test_the_fit_learns_the_labels_it_is_given(trainer):
   """Adam on standardised states fits a smooth action map well below the untrained policy's error."""
-  im = Imitation(trainer)
+  im = Imitation(trainer, trainer.config)
   with jax.enable_x64(True):
     key = jax.random.PRNGKey(0)
     obs = jax.random.normal(key, (4096, 12)) * jp.linspace(0.1, 3.0, 12) + 1.0

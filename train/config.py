@@ -154,6 +154,7 @@ class TrainConfig(pydantic.BaseModel):
   # Adam steps an iteration fit the policy to all the labelled states so far. Measured (CPU, 3 seeds, 24
   # iterations, 64 G1 episodes each; results/cpu-2026-12-16-imitation-start): 0.0253 ± 0.0139 m, 98.4 % at the
   # goal and at rest. The start is saved as the run's `start` checkpoint and is its best until an epoch beats it.
+  # The start is chosen by the validation rollouts' final error, so this needs validation_rollout_steps > 0.
   imitation_iterations: int = pydantic.Field(0, ge=0)
   imitation_episodes: int = pydantic.Field(64, ge=2)
   imitation_steps: int = pydantic.Field(900, ge=1)
@@ -263,6 +264,9 @@ class TrainConfig(pydantic.BaseModel):
                          "on the raw state)")
       if self.imitation_episodes % 2:
         raise ValueError(f"imitation_episodes={self.imitation_episodes} must be even (half G1, half G2)")
+      if not self.validation_rollout_steps:
+        raise ValueError("imitation_iterations needs validation_rollout_steps > 0 (the start is the iteration "
+                         "whose validation rollouts end nearest the goal; 750 is the evaluation's 15 s)")
     return self
 
   @classmethod

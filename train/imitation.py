@@ -22,7 +22,8 @@ Iteration i rolls out `imitation_episodes` Algorithm 1 states (half from G1, hal
 the policy otherwise (DAgger's mixture; i = 0 is the expert alone), labels every KEEP_EVERY-th visited state
 with the expert's action, adds them to the data set, and fits the policy to all of it by Adam on the squared action
 error (actions in the env's [-1, 1] units). The iteration whose policy does best on the run's own validation
-(its states, and its final error after `validation_rollout_steps`, or 750 steps if that is 0) is the start.
+(its states' final error after `validation_rollout_steps`, the run's best_metric) is the start, and that error is
+the start checkpoint's metric: an epoch becomes the best only if it beats it.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ import jax.numpy as jp
 import numpy as np
 import optax
 
+from boxstep_brax.env import trajectory
 from boxstep_brax.errors import BoxstepError
 from boxstep_brax.geometry import rotation
 from boxstep_brax.loss import nearest_plan_index
@@ -50,7 +52,6 @@ KEEP_EVERY = 2          # every 2nd visited state goes into the data set (neighb
 BETA_DECAY = 0.5
 MINIBATCH = 1024
 LEARNING_RATE = 1e-3
-VALIDATION_STEPS = 750  # when the run itself validates by loss only: 15 s, the evaluation's horizon
 
 
 def pressed(target, depth: float):
@@ -101,12 +102,7 @@ def tracking_expert(env: PlanRewardWrapper, lookahead: int = 0, press_taper: int
 
 def expert_rollout(env, expert, states, horizon: int):
   """Trajectories (E, horizon, 12) of the expert alone from initial states (E, 12): the state after each step."""
-  def one(x):
-    def body(state, _):
-      state = env.step(state, expert(state))
-      return state, state.obs
-    return jax.lax.scan(body, env.reset_to(x), None, length=horizon)[1]
-  return jax.vmap(one)(states)
+  return jax.vmap(lambda x: trajectory(env, expert, env.reset_to(x), horizon))(states)
 
 
 def standardised_input(params, mean, std):
@@ -127,10 +123,9 @@ def raw_input(params, mean, std):
 class Imitation:
   """The compiled pieces of a trainer's imitation start: mixed rollouts with expert labels, and the fit."""
 
-  def __init__(self, trainer, config=None):
-    # The run's config: a shared trainer (train.trainer.get_trainer) may hold another run's imitation and
+  def __init__(self, trainer, config):
+    # `config` is the run's: a shared trainer (train.trainer.get_trainer) may hold another run's imitation and
     # validation-length settings, which are not part of what it compiles.
-    config = trainer.config if config is None else config
     if not config.imitation_iterations:
       raise BoxstepError("imitation: imitation_iterations is 0")
     self.trainer, self.config = trainer, config
@@ -187,12 +182,13 @@ class Imitation:
                            sample_states(k2, t.regions, t.task, "G2", half, t.sampler)])
 
   def validate(self, state, params):
-    steps = self.config.validation_rollout_steps or VALIDATION_STEPS
-    error, success = self.trainer.validation_final_error(state.replace(params=params), steps)
+    error, success = self.trainer.validation_final_error(state.replace(params=params),
+                                                         self.config.validation_rollout_steps)
     return float(error), float(success)
 
   def run(self, state, key, progress: Callable[[dict], None] | None = None):
-    """DAgger from `state`'s parameters; returns (the parameters of the best-validated iteration, rows)."""
+    """DAgger from `state`'s parameters; returns the parameters of the best-validated iteration, their
+    validation final error and the rows of imitation.jsonl."""
     c = self.config
     per_iteration = c.imitation_episodes * (c.imitation_steps // KEEP_EVERY)
     capacity = per_iteration * c.imitation_iterations
@@ -226,4 +222,4 @@ class Imitation:
         best = (error, params)
       if progress is not None:
         progress(row)
-    return best[1], history
+    return best[1], best[0], history

@@ -379,12 +379,14 @@ def _imitation_start(trainer: Trainer, state: TrainState, config: TrainConfig, r
   --checkpoint start`), with its validation: the run's best checkpoint is the start until an epoch beats it."""
   from train.imitation import IMITATION_LOG, Imitation
 
-  params, history = Imitation(trainer, config).run(state, jax.random.fold_in(trainer.init_key, 1), progress)
+  params, error, history = Imitation(trainer, config).run(state, jax.random.fold_in(trainer.init_key, 1),
+                                                          progress)
   state = _warm_start(trainer, state, params, None)
   if run is not None:
     (run.path / IMITATION_LOG).write_text("".join(json.dumps(row) + "\n" for row in history))
-    # Validated as an epoch is, so that an epoch becomes the best checkpoint only if it beats the start.
-    run.save_start(state, validation(trainer, state, config)[config.best_metric])
+    # Its metric is the epochs' best_metric (validation_final_error, the config validator sees to it) on the
+    # same states: an epoch becomes the best checkpoint only if it beats the start.
+    run.save_start(state, error)
   return state
 
 
