@@ -40,6 +40,15 @@ def run_policy(env, policy, state: State, steps: int) -> State:
   return jax.lax.fori_loop(0, steps, lambda _, s: env.step(s, policy(s.obs)), state)
 
 
+def trajectory(env, controller, state: State, steps: int) -> jax.Array:
+  """The observations (steps, 12) after each of `steps` control steps of `controller` (env state -> action)
+  from `state`, the initial one excluded: the rollout the evaluation, DAgger and the imitation expert keep."""
+  def body(s, _):
+    s = env.step(s, controller(s))
+    return s, s.obs
+  return jax.lax.scan(body, state, None, length=steps)[1]
+
+
 class BoxStepEnv(PipelineEnv):
   """A finger (an actuated sphere) pushes a box from the floor onto a step, in the x-z plane."""
 

@@ -1,7 +1,7 @@
 """Policy rollouts in the MJX env and the final-state metrics of Table 3.
 
 `policy_rollout` is a pure function of (params, normalizer, initial states): one `lax.scan` over control
-steps, vmapped over episodes. `compiled_rollout` jits it once per (task, solver iterations, precision,
+steps (boxstep_brax.env.trajectory), vmapped over episodes. `compiled_rollout` jits it once per (task, solver iterations, precision,
 horizon), with the parameters as arguments, so the guided and the unguided policy share one compile. The
 whole trajectory comes back (E × T × 12 numbers, a few MB at most): the figures and the video read it, and
 one compiled function serves the metrics and the pictures.
@@ -14,7 +14,7 @@ import functools
 import jax
 import numpy as np
 
-from boxstep_brax.env import BoxStepEnv
+from boxstep_brax.env import BoxStepEnv, trajectory
 from boxstep_brax.task import TaskSpec
 from train import networks
 
@@ -36,16 +36,7 @@ def policy_rollout(env: BoxStepEnv, params, normalizer, states, horizon: int):
   Returns the trajectory (E, horizon, 12): the state after each control step (the last is the final state).
   """
   policy = networks.make_policy(params, normalizer)
-
-  def one(x0):
-    def body(state, _):
-      state = env.step(state, policy(state.obs))
-      return state, state.obs
-
-    _, traj = jax.lax.scan(body, env.reset_to(x0), None, length=horizon)
-    return traj
-
-  return jax.vmap(one)(states)
+  return jax.vmap(lambda x0: trajectory(env, lambda s: policy(s.obs), env.reset_to(x0), horizon))(states)
 
 
 @functools.lru_cache(maxsize=None)

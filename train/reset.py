@@ -25,6 +25,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jp
 
+from boxstep_brax.env import trajectory
 from boxstep_brax.geometry import state_gap
 from boxstep_brax.sampler import DEFAULT_SAMPLER, SamplerConfig, sample_batch
 from boxstep_brax.task import TaskSpec
@@ -49,10 +50,7 @@ def trim_length(states, interval_g, task: TaskSpec, max_speed: float = MAX_BOX_S
 
 def policy_rollout(env, policy, x0, steps: int):
   """The states (steps, 12) visited from x0 by the policy, the initial state excluded."""
-  def body(state, _):
-    state = env.step(state, policy(state.obs))
-    return state, state.obs
-  return jax.lax.scan(body, env.reset_to(x0), None, length=steps)[1]
+  return trajectory(env, lambda s: policy(s.obs), env.reset_to(x0), steps)
 
 
 def dagger_batch(key, env, policy, interval_g, n: int, task: TaskSpec, stride: int = 1, rollouts: int = 1,
