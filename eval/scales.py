@@ -3,11 +3,13 @@
 Each scale holds TrainConfig overrides (applied to both modes; `mode` and `seed` are set per run) and the
 evaluation settings. Seeds default to `seeds`; `--seeds K` replaces it.
 
-- test:  a smoke test of the whole pipeline for CI: 4.5 min on 2 CPU cores, 3.7 of them the two trainer
-         compiles.
+- test:  a smoke test of the whole pipeline for CI.
          One Newton iteration per simulator step instead of 6: it compiles faster, and the physics of sliding
          contact is off at K = 1 (see README, "Physics that is right and differentiable") — its numbers say
-         nothing about the method.
+         nothing about the method. Its guided column has the imitation column's transits, so that the two share
+         one compiled trainer (the imitation settings and the validation rollout's length are not compiled
+         into an epoch); the unguided column ignores them. 7.6 min on 2 idle cores (2026-12-17), ~100 s of
+         each of its two trainers the epoch compile.
 - quick: CPU-sized: small batches, 150 epochs; a first look at the gap, not a trained policy. Measured on 2
          idle cores (2026-12-15, with dagger_stride = 8 and the validation rollouts): 10.0 min in all, 9.0 of
          them training; 12.6 min on 2026-12-16 with remat_steps on, on a slower day (13.1 min without); 20.7 min
@@ -29,7 +31,9 @@ weights). Measured at the quick batch (2026-12-16, 2 CPU cores, results/cpu-2026
 iterations take ~7 min; guided APG from the start at a learning rate of 1e-4 (the quick scale's is 1e-3) lost the
 task within 30 epochs (while eq. (1) fell), at 1e-5 it kept every validation box at the goal over 100 epochs, its
 final error drifting up from a few mm to ~1 cm. So the column trains 100 epochs at 1e-5, and its best checkpoint
-(by the 15-s validation, the start included) is the start or an early epoch.
+(by the 15-s validation, the start included) is the start or an early epoch. The quick scale's column is
+smaller, to fit its time (issue 8: 15 min): 16 iterations of 32 episodes (in those runs the best iteration
+was the 7th to the 21st) and 25 epochs.
 """
 
 from __future__ import annotations
@@ -41,9 +45,10 @@ from boxstep_brax.errors import BoxstepError
 SCALES: dict[str, dict] = {
     "test": {
         "train": {"batch_size": 4, "horizon": 4, "epochs": 4, "validation_size": 4, "validation_every": 2,
-                  "checkpoint_every": 2, "solver_iterations": 1},
+                  "checkpoint_every": 2, "solver_iterations": 1, "relocation_transit_speed": 0.5,
+                  "episode_transits": True},
         "imitation": {"imitation_iterations": 1, "imitation_episodes": 2, "imitation_steps": 10,
-                      "imitation_fit_steps": 5, "relocation_transit_speed": 0.5, "episode_transits": True},
+                      "imitation_fit_steps": 5, "validation_rollout_steps": 20},
         "seeds": 1,
         "eval": {"episodes": 2, "horizon": 20, "seed": 0},
         "baseline": {"settle_steps": 10},
@@ -54,8 +59,8 @@ SCALES: dict[str, dict] = {
     "quick": {
         "train": {"batch_size": 32, "horizon": 32, "epochs": 150, "validation_size": 16, "validation_every": 10,
                   "checkpoint_every": 25, "dagger_stride": 8, "validation_rollout_steps": 750},
-        "imitation": {"imitation_iterations": 24, "relocation_transit_speed": 0.5, "episode_transits": True,
-                      "learning_rate": 1e-5, "epochs": 100},
+        "imitation": {"imitation_iterations": 16, "imitation_episodes": 32, "relocation_transit_speed": 0.5,
+                      "episode_transits": True, "learning_rate": 1e-5, "epochs": 25},
         "seeds": 1,
         "eval": {"episodes": 16, "horizon": 750, "seed": 0},
         "baseline": {"settle_steps": 150},
@@ -77,9 +82,10 @@ SCALES: dict[str, dict] = {
     },
 }
 
-# The quick scale run longer.
+# The quick scale run longer, its imitation column as measured in results/cpu-2026-12-16-imitation-start.
 SCALES["cpu"] = dict(copy.deepcopy(SCALES["quick"]),
-                     train=dict(SCALES["quick"]["train"], epochs=3000, checkpoint_every=100))
+                     train=dict(SCALES["quick"]["train"], epochs=3000, checkpoint_every=100),
+                     imitation=copy.deepcopy(SCALES["paper"]["imitation"]))
 
 
 def get_scale(name: str, seeds: int | None = None) -> dict:

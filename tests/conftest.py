@@ -63,3 +63,16 @@ def jit_reset_to(env32):
 @pytest.fixture(scope="session")
 def jit_step(env32):
   return jax.jit(env32.step)
+
+
+# The files that take longest (pytest --durations, CI of 2026-12-17: test_train.py ~20 min of one worker,
+# test_reproduce.py ~10), first: pytest-xdist's loadfile hands files to its workers in collection order, and a
+# long file started last keeps one worker busy after the other has run out of work.
+SLOW_FILES_FIRST = ("test_train.py", "test_reproduce.py", "test_env.py", "test_notebooks.py", "test_crash.py")
+
+
+def pytest_collection_modifyitems(items):
+  def rank(item):
+    name = item.path.name
+    return SLOW_FILES_FIRST.index(name) if name in SLOW_FILES_FIRST else len(SLOW_FILES_FIRST)
+  items.sort(key=rank)  # stable: within a file, and among the rest, the order stays as collected

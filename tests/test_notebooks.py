@@ -32,8 +32,9 @@ NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 # that needs more is too slow for CI.
 TINY = {
     "01_plan": ({"ANIMATION_FRAMES": 4}, 90),
-    # The trainer settings of `boxstep reproduce --scale test` (|B| = 4, N = 4, one Newton iteration): with the
-    # same plan (CMGMP seed 0) the guided trainer is the program tests/test_eval.py compiles.
+    # The trainer settings of `boxstep reproduce --scale test` (|B| = 4, N = 4, one Newton iteration) but its
+    # guided transits: with the same plan (CMGMP seed 0) the unguided trainer is the program reproduce's
+    # unguided run compiles.
     "02_train": ({"BATCH_SIZE": 4, "HORIZON": 4, "EPOCHS": 3, "VALIDATION_SIZE": 4, "VALIDATION_EVERY": 2,
                   "CHECKPOINT_EVERY": 2, "SOLVER_ITERATIONS": 1, "PLOT_EVERY": 1, "ROLLOUT_STEPS": 20}, 900),
     # The evaluation settings of the test scale (2 episodes of 20 steps), as tests/test_eval.py uses them. The
