@@ -1,8 +1,8 @@
 """Policy rollouts in the MJX env and the final-state metrics of Table 3.
 
 `policy_rollout` is a pure function of (params, normalizer, initial states): one `lax.scan` over control
-steps (boxstep_brax.env.trajectory), vmapped over episodes. `compiled_rollout` jits it once per (task, solver iterations, precision,
-horizon), with the parameters as arguments, so the guided and the unguided policy share one compile. The
+steps (boxstep_brax.env.trajectory), vmapped over episodes. `compiled_rollout` jits it once per (task, solver
+iterations, precision, horizon), with the parameters as arguments, so the guided and the unguided policy share one compile. The
 whole trajectory comes back (E × T × 12 numbers, a few MB at most): the figures and the video read it, and
 one compiled function serves the metrics and the pictures.
 """

@@ -8,8 +8,9 @@ evaluation settings. Seeds default to `seeds`; `--seeds K` replaces it.
          contact is off at K = 1 (see README, "Physics that is right and differentiable") — its numbers say
          nothing about the method. Its guided column has the imitation column's transits, so that the two share
          one compiled trainer (the imitation settings and the validation rollout's length are not compiled
-         into an epoch); the unguided column ignores them. 6.2 min on 2 idle cores (2026-12-17; 7.6 min with a
-         third trainer for the imitation column), ~90 s of each of its two trainers the epoch compile.
+         into an epoch); the unguided column ignores them. 6.2 min on 2 idle cores (2026-12-17, `time boxstep reproduce
+         --scale test`; 7.6 min with a third trainer for the imitation column); its two trainers log their first
+         epoch 95 and 112 s into their runs (metrics.jsonl wall_time), most of it the epoch compile.
 - quick: CPU-sized: small batches, 150 epochs; a first look at the gap, not a trained policy. Measured on 2
          idle cores (2026-12-15, with dagger_stride = 8 and the validation rollouts): 10.0 min in all, 9.0 of
          them training; 12.6 min on 2026-12-16 with remat_steps on, on a slower day (13.1 min without); 20.7 min

@@ -65,8 +65,8 @@ def jit_step(env32):
   return jax.jit(env32.step)
 
 
-# The files that take longest (pytest --durations, CI of 2026-12-17: test_train.py ~20 min of one worker,
-# test_reproduce.py ~10), first: pytest-xdist's loadfile hands files to its workers in collection order, and a
+# The files that take longest first (the --durations of .ci/run at f55adbd, 2026-12-17: test_train.py's tests
+# ~20 min of one worker, test_reproduce.py's ~11): pytest-xdist's loadfile hands files to its workers in collection order, and a
 # long file started last keeps one worker busy after the other has run out of work.
 SLOW_FILES_FIRST = ("test_train.py", "test_reproduce.py", "test_env.py", "test_notebooks.py", "test_crash.py")
 
