@@ -16,6 +16,9 @@ random weights as the paper does.
   DIR/fig2_final_positions.png, fig3_losses.png, fig4_timelapse.png, guided_rollout.{mp4|gif}
   DIR/reproduce.json              the command, the scale preset, hardware, wall time per stage
 
+The runs train side by side on a CPU (`--jobs`, eval/train_runs.py): each group of runs that share a compiled
+trainer in a process of its own.
+
 `--resume` continues in an existing DIR: the plan is read from DIR/plan.npz, each run in DIR/runs/ continues
 from its latest checkpoint (`boxstep train --resume`; a finished run trains no more), a missing run is
 trained, and the later stages are redone. An interrupted reproduce loses only the epochs after each run's last
@@ -48,7 +51,7 @@ KINDS = (("guided", "guided"), ("unguided", "unguided"), ("guided_imitation", "g
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
   p.add_argument("--scale", default="quick", choices=list(SCALES),
-                 help="preset: test (CI smoke test, ~5 min), quick (CPU, ~10 min), cpu (CPU, ~2 h), paper (GPU); "
+                 help="preset: test (CI smoke test, ~4 min), quick (CPU, ~14 min on 2 cores), cpu (CPU, ~2 h), paper (GPU); "
                       "default quick")
   p.add_argument("--seeds", type=int, help="training seeds per mode (default: the scale's)")
   p.add_argument("--task", metavar="JSON", help="task spec as a JSON file, planned for, trained and evaluated on "
@@ -58,8 +61,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                  help="override a training config key of the scale, for both modes (repeatable), e.g. "
                       "--set time_budget_s=300")
   p.add_argument("--no-progress", action="store_true", help="no progress bars (a line every 25 epochs)")
+  p.add_argument("--jobs", type=_positive_int, metavar="J",
+                 help="training runs at once, each group of runs that share a compiled trainer in its own process "
+                      "(default: on a CPU one per group up to one per core, on a GPU 1: each process would take its "
+                      "own share of the GPU's memory)")
   p.add_argument("--resume", action="store_true",
                  help="continue in an existing --out: resume its runs from their checkpoints, redo the rest")
+
+
+def _positive_int(text: str) -> int:
+  try:
+    value = int(text)
+  except ValueError:
+    value = 0
+  if value < 1:
+    raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
+  return value
 
 
 def check_out(out: Path, resume: bool = False) -> None:
@@ -158,6 +175,14 @@ def table3_markdown(table: dict, scale: dict, hardware: str) -> str:
   return "\n".join(lines) + "\n"
 
 
+def run_configs(scale: dict) -> dict:
+  """{(kind, seed): TrainConfig} of a scale's runs (the imitation column: its `imitation` overrides on top)."""
+  from train.config import TrainConfig
+  return {(kind, seed): TrainConfig.create(**{**scale["train"], **(scale["imitation"] if kind == "guided_imitation"
+                                                                   else {})}, mode=mode, seed=seed)
+          for seed in range(scale["seeds"]) for kind, mode in KINDS}
+
+
 def _command(args) -> str:
   parts = ["boxstep", "reproduce", "--scale", args.scale]
   if args.seeds is not None:
@@ -169,6 +194,8 @@ def _command(args) -> str:
     parts += ["--set", item]
   if args.no_progress:
     parts.append("--no-progress")
+  if args.jobs is not None:
+    parts += ["--jobs", str(args.jobs)]
   if args.resume:
     parts.append("--resume")
   return shlex.join(parts)
@@ -210,13 +237,14 @@ def run(args) -> int:
 
   from eval.evaluate import hardware
 
-  configs = {(kind, seed): TrainConfig.create(**{**scale["train"], **(scale["imitation"] if kind == "guided_imitation"
-                                                                      else {})}, mode=mode, seed=seed)
-             for seed in range(scale["seeds"]) for kind, mode in KINDS}
+  configs = run_configs(scale)
   hw = hardware()
+  from eval.train_runs import default_jobs, train_runs, training_groups
+  jobs = args.jobs or default_jobs(len(training_groups(configs)))
   print(f"boxstep reproduce, scale {scale['name']} on {hw}:")
   print(json.dumps({k: v for k, v in scale.items() if k != "name"}, sort_keys=True))
   record = {"command": _command(args), "argv": sys.argv, "cwd": os.getcwd(), "scale": scale, "hardware": hw,
+            "jobs": jobs,
             "devices": [str(d) for d in jax.devices()], "stage_wall_s": stages.seconds, "finished": False}
   if earlier is not None:
     # What the earlier invocations were, so the record says how the results came about.
@@ -249,11 +277,13 @@ def run(args) -> int:
                f"from the imitation start), "
                f"|B|={scale['train']['batch_size']}, N={scale['train']['horizon']}, "
                f"{scale['train']['epochs']} epochs each")
-  histories: dict[str, list] = {kind: [] for kind, _ in KINDS}
-  run_dirs = {}
-  for (kind, seed), config in configs.items():
-    run_dirs[kind, seed] = out / "runs" / f"{kind}_s{seed}"
-    histories[kind].append(_train_one(plan, config, run_dirs[kind, seed], args.no_progress, kind))
+  run_dirs = {key: out / "runs" / f"{key[0]}_s{key[1]}" for key in configs}
+  groups = [[(key[0], configs[key], run_dirs[key]) for key in group] for group in training_groups(configs)]
+  print(f"      {len(groups)} compiled trainer(s), {min(jobs, len(groups))} process(es) at once", flush=True)
+  train_runs(plan, groups, jobs, args.no_progress)
+  from train.checkpoints import read_metrics
+  # Each run's whole log, the epochs of earlier invocations included.
+  histories = {kind: [read_metrics(run_dirs[kind, seed]) for seed in range(scale["seeds"])] for kind, _ in KINDS}
 
   # 3. Baselines.
   stages.start("baselines", "tracking the plan with PD position control, with and without relocation")
@@ -327,43 +357,6 @@ def run(args) -> int:
   for f in ["table3.md", "table3.json", *[p.name for p in files], "reproduce.json"]:
     print(f"  {out / f}")
   return 0
-
-
-def _train_one(plan, config, run_dir: Path, no_progress: bool, kind: str) -> list[dict]:
-  from tqdm import tqdm
-
-  from train.trainer import train
-
-  label = f"{kind} seed {config.seed}"
-  bar = tqdm(total=config.epochs, desc=f"      {label}", unit="epoch", disable=no_progress, dynamic_ncols=True,
-             file=sys.stderr)
-
-  def progress(epoch, row):
-    bar.update(1)
-    bar.set_postfix_str(f"loss {row['loss']:.3g}", refresh=False)
-    if no_progress and (epoch % 25 == 0 or epoch == config.epochs - 1):
-      val = f", validation {row['validation_loss']:.4g}" if "validation_loss" in row else ""
-      if "validation_final_error" in row:
-        val += f", final error {row['validation_final_error']:.3g} m"
-      print(f"      {label} epoch {epoch}: loss {row['loss']:.4g}{val}", flush=True)
-
-  resume = (run_dir / "config.json").is_file()
-  if resume:
-    from train.checkpoints import checkpoint_steps
-    bar.update(max(checkpoint_steps(run_dir)["latest"], default=-1) + 1)
-  def imitation(row):
-    if no_progress or row["iteration"] + 1 == config.imitation_iterations:
-      bar.write(f"      {label} imitation {row['iteration'] + 1}/{config.imitation_iterations}: validation final "
-                f"error {row['validation_final_error']:.3g} m")
-
-  try:
-    train(plan=plan, config=config, progress_fn=progress, checkpoint_dir=run_dir, resume=resume,
-          imitation_fn=imitation)
-  finally:
-    bar.close()
-  # The run's whole log, the epochs of earlier invocations included.
-  from train.checkpoints import read_metrics
-  return read_metrics(run_dir)
 
 
 def _read_record(path: Path) -> dict | None:

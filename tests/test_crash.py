@@ -1,4 +1,6 @@
-"""Crash safety: a training run killed with SIGKILL at a random moment resumes to the uninterrupted result."""
+"""Crash safety: a training run killed with SIGKILL at a random moment resumes to the uninterrupted result; an
+interrupted run (SIGINT) saves its last epoch. (An interrupted reproduce with a worker process:
+tests/test_reproduce.py.)"""
 
 import json
 import os
@@ -88,3 +90,4 @@ def test_sigint_saves_a_checkpoint_and_exits_cleanly(reference, tmp_path, privat
   assert proc.returncode == 130
   assert "checkpoint saved" in err and "--resume" in err
   assert checkpoints.checkpoint_steps(out)["latest"]
+

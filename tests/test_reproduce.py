@@ -6,7 +6,12 @@ when both run in one session.
 
 import dataclasses
 import json
+import os
 import shutil
+import signal
+import subprocess
+import sys
+import time
 
 import pytest
 
@@ -14,6 +19,17 @@ from boxstep.cli import main
 from boxstep_brax import DEFAULT_TASK
 from eval.reproduce import COLUMNS, PAPER
 from eval.scales import SCALES, get_scale
+from train import checkpoints
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _wait_for_a_checkpoint(proc, run, timeout=600):
+  deadline = time.time() + timeout
+  while not checkpoints.checkpoint_steps(run)["latest"]:
+    assert proc.poll() is None, f"the reproduce ended before {run.name}'s first checkpoint"
+    assert time.time() < deadline, f"no checkpoint of {run.name} within the timeout"
+    time.sleep(0.05)
 
 
 @pytest.fixture(scope="module")
@@ -63,6 +79,7 @@ def test_reproduce_json_records_command_hardware_scale_and_stage_times(results):
   assert r["finished"] is True
   assert r["command"].startswith("boxstep reproduce --scale test")
   assert r["hardware"] and r["devices"]
+  assert r["jobs"] == min(2, os.cpu_count())  # the test scale's two compiled trainers, one process each
   assert r["scale"]["train"] == SCALES["test"]["train"]
   assert set(r["stage_wall_s"]) == {"plan", "train", "baselines", "evaluate", "table", "figures"}
   assert all(v >= 0 for v in r["stage_wall_s"].values())
@@ -111,6 +128,35 @@ def test_resume_refuses_another_task_and_a_bad_task_file(results, tmp_path, caps
   assert len(err) == 1 and "not valid JSON" in err[0]
   assert not (tmp_path / "new").exists()
   assert sorted((p, p.stat().st_mtime_ns) for p in out.rglob("*")) == before
+
+
+def test_sigterm_to_a_reproduce_stops_its_worker_too_each_run_saved(results, tmp_path, private_cache_env):
+  # Two trainers at the test scale: the main process trains the unguided run, a worker process the guided one
+  # (after `results`: the compilation cache holds both trainers). The SIGTERM goes to the main process alone (as
+  # `kill` or `timeout` sends it): it must stop the worker as well, each run with its last logged epoch
+  # checkpointed, and leave no process training on.
+  out = tmp_path / "results"
+  proc = subprocess.Popen([sys.executable, "-m", "boxstep.cli", "reproduce", "--scale", "test", "--jobs", "2",
+                           "--set", "epochs=100000", "--set", "checkpoint_every=1", "--out", str(out),
+                           "--no-progress"], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                          env=private_cache_env)
+  runs = [out / "runs" / "guided_s0", out / "runs" / "unguided_s0"]
+  try:
+    for run in runs:
+      _wait_for_a_checkpoint(proc, run)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+  finally:
+    proc.kill()
+  assert proc.returncode == 130, err[-2000:]
+  assert "--resume" in err
+  logged = {}
+  for run in runs:
+    epochs = [json.loads(line)["epoch"] for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert checkpoints.checkpoint_steps(run)["latest"][-1] == epochs[-1], run.name
+    logged[run] = len(epochs)
+  time.sleep(5)
+  assert {run: len((run / "metrics.jsonl").read_text().splitlines()) for run in runs} == logged  # nothing trains on
 
 
 def test_reproduce_refuses_a_non_empty_out(tmp_path, capsys):

@@ -256,16 +256,20 @@ def mean_of_finite_episodes(losses, terms, grads):
 
 class _GracefulInterrupt:
   """Turns a first Ctrl-C into a KeyboardInterrupt between epochs, never inside a checkpoint save; a
-  second Ctrl-C interrupts at once. Only the main thread can take signals: elsewhere nothing changes."""
+  second Ctrl-C interrupts at once. SIGTERM (a `kill`, `timeout`, a scheduler's preemption, or a reproduce
+  stopping its worker processes, eval/train_runs.py) is a first Ctrl-C however often it comes. Only the main
+  thread can take signals: elsewhere nothing changes."""
+
+  SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
   def __init__(self):
     self.requested = False
-    self._previous = None
+    self._previous = {}
     if threading.current_thread() is threading.main_thread():
-      self._previous = signal.signal(signal.SIGINT, self._handle)
+      self._previous = {s: signal.signal(s, self._handle) for s in self.SIGNALS}
 
   def _handle(self, signum, frame):
-    if self.requested:
+    if self.requested and signum == signal.SIGINT:
       raise KeyboardInterrupt
     self.requested = True
 
@@ -274,9 +278,9 @@ class _GracefulInterrupt:
       raise KeyboardInterrupt
 
   def restore(self):
-    if self._previous is not None:
-      signal.signal(signal.SIGINT, self._previous)
-      self._previous = None
+    for s, previous in self._previous.items():
+      signal.signal(s, previous)
+    self._previous = {}
 
 
 def _host(metrics: dict) -> dict:

@@ -1,0 +1,147 @@
+"""Training a reproduce's runs, several at once: one group of runs in this process, the others in worker processes.
+
+Runs are grouped by what their trainer compiles (`train.trainer.get_trainer`'s key): a group trains one run after
+another on one compiled trainer, in one process. Different groups share nothing compiled, so on a CPU they gain
+from running side by side: a trainer's compile (most of a quick-scale run's first two minutes) keeps one core busy
+and leaves the others idle, and a reproduce alone on 2 cores used 1.26 of them on average (2026-12-17, quick
+scale, one group at a time). On a GPU each process would take its own share of the card's memory: one job there.
+
+Ctrl-C reaches every process of the terminal's group: each run saves its last epoch (train.trainer), and this
+process, which passes a SIGTERM on to the workers in case the signal was for it alone, waits for them to do so
+before it reports the interruption, so `--resume` loses nothing. A worker whose main process dies is sent a
+SIGTERM (Linux) and saves likewise.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import signal
+import sys
+from collections import deque
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from pathlib import Path
+
+from boxstep_brax.errors import BoxstepError
+
+
+def training_groups(configs: dict) -> list[list]:
+  """The keys of `configs` (a dict of TrainConfig) grouped by their compiled epoch settings, in first-seen order."""
+  groups: dict[str, list] = {}
+  for key, config in configs.items():
+    groups.setdefault(json.dumps(config.epoch_settings(), sort_keys=True), []).append(key)
+  return list(groups.values())
+
+
+def default_jobs(n_groups: int) -> int:
+  """On a CPU, a process per group up to one per core; on an accelerator, 1."""
+  import jax
+  if jax.default_backend() != "cpu":
+    return 1
+  return max(1, min(n_groups, os.cpu_count() or 1))
+
+
+def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool) -> None:
+  """Trains every run of `runs` (groups of (label, config, run_dir)), `jobs` groups at a time (this process
+  takes one, jobs − 1 worker processes the others). A run that fails does not stop the others; the first failure
+  is raised when all have stopped."""
+  if jobs <= 1 or len(runs) <= 1:
+    for position, group in enumerate(runs):
+      train_group(plan, group, no_progress, position)
+    return
+  todo = deque(enumerate(runs))
+  failures: list[BaseException] = []
+  running: set = set()
+  context = multiprocessing.get_context("spawn")  # JAX's threads do not survive a fork
+  workers = min(jobs, len(runs)) - 1
+  with ProcessPoolExecutor(workers, mp_context=context, initializer=_worker_init) as pool:
+    try:
+      while todo or running:
+        # Groups are handed out one at a time, when a worker is free: a queued group could not be taken back.
+        while todo and len(running) < workers:
+          position, group = todo.popleft()
+          running.add(pool.submit(train_group, plan, group, no_progress, position))
+        if todo:
+          position, group = todo.popleft()
+          try:
+            train_group(plan, group, no_progress, position)
+          except BoxstepError as e:
+            failures.append(e)
+        else:
+          wait(running, return_when=FIRST_COMPLETED)
+        for future in [f for f in running if f.done()]:
+          running.remove(future)
+          if future.exception() is not None:
+            failures.append(future.exception())
+    except KeyboardInterrupt as e:
+      # A Ctrl-C in a terminal reached the workers too; a signal to this process alone did not. SIGTERM is a
+      # first Ctrl-C to a training worker however often it comes (train.trainer): wait while they save.
+      for child in multiprocessing.active_children():
+        child.terminate()
+      wait(running)
+      raise KeyboardInterrupt(str(e) or "interrupted; continue with --resume") from None
+  interrupted = [f for f in failures if isinstance(f, KeyboardInterrupt)]
+  if interrupted:
+    raise KeyboardInterrupt(str(interrupted[0]))
+  if failures:
+    raise failures[0]
+
+
+def train_group(plan, group: list[tuple], no_progress: bool, position: int = 0) -> None:
+  in_worker = multiprocessing.parent_process() is not None
+  if in_worker:  # Ctrl-C interrupts a worker's training (train.trainer saves the last epoch), not its idling
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+  try:
+    for label, config, run_dir in group:
+      train_one(plan, config, run_dir, no_progress, label, position)
+  finally:
+    if in_worker:
+      signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _worker_init() -> None:
+  signal.signal(signal.SIGINT, signal.SIG_IGN)
+  if sys.platform.startswith("linux"):
+    # A SIGTERM when the main process dies however it dies (SIGKILL too): the worker saves its run's last epoch
+    # and stops, instead of training on for no one.
+    import ctypes
+    PR_SET_PDEATHSIG = 1
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+  from eval.cli import quiet_orbax
+  quiet_orbax()
+
+
+def train_one(plan, config, run_dir: Path, no_progress: bool, kind: str, position: int = 0) -> None:
+  """One run, as `boxstep train --out run_dir` would train it (continued if run_dir holds one)."""
+  from tqdm import tqdm
+
+  from train.trainer import train
+
+  label = f"{kind} seed {config.seed}"
+  bar = tqdm(total=config.epochs, desc=f"      {label}", unit="epoch", disable=no_progress, dynamic_ncols=True,
+             file=sys.stderr, position=position)
+
+  def progress(epoch, row):
+    bar.update(1)
+    bar.set_postfix_str(f"loss {row['loss']:.3g}", refresh=False)
+    if no_progress and (epoch % 25 == 0 or epoch == config.epochs - 1):
+      val = f", validation {row['validation_loss']:.4g}" if "validation_loss" in row else ""
+      if "validation_final_error" in row:
+        val += f", final error {row['validation_final_error']:.3g} m"
+      print(f"      {label} epoch {epoch}: loss {row['loss']:.4g}{val}", flush=True)
+
+  def imitation(row):
+    if no_progress or row["iteration"] + 1 == config.imitation_iterations:
+      bar.write(f"      {label} imitation {row['iteration'] + 1}/{config.imitation_iterations}: validation final "
+                f"error {row['validation_final_error']:.3g} m")
+
+  resume = (run_dir / "config.json").is_file()
+  if resume:
+    from train.checkpoints import checkpoint_steps
+    bar.update(max(checkpoint_steps(run_dir)["latest"], default=-1) + 1)
+  try:
+    train(plan=plan, config=config, progress_fn=progress, checkpoint_dir=run_dir, resume=resume,
+          imitation_fn=imitation)
+  finally:
+    bar.close()

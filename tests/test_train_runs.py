@@ -1,0 +1,37 @@
+"""eval/train_runs.py: runs grouped by the trainer they compile; a worker process's failure reaches the main one.
+(An interrupted reproduce with a worker: tests/test_crash.py.)"""
+
+import os
+
+import pytest
+
+from boxstep_brax.errors import BoxstepError
+from eval.reproduce import run_configs
+from eval.scales import get_scale
+from eval.train_runs import default_jobs, train_runs, training_groups
+from train.config import TrainConfig
+
+
+def test_runs_that_share_a_compiled_trainer_are_one_group():
+  # The test scale's guided column has the imitation column's epoch settings; the quick scale's fifth column
+  # has its own learning rate, so three trainers.
+  assert training_groups(run_configs(get_scale("test"))) == [[("guided", 0), ("guided_imitation", 0)],
+                                                             [("unguided", 0)]]
+  assert training_groups(run_configs(get_scale("quick"))) == [[("guided", 0)], [("unguided", 0)],
+                                                              [("guided_imitation", 0)]]
+  two_seeds = training_groups(run_configs(get_scale("test", 2)))
+  assert len(two_seeds) == 4 and [("guided", 1), ("guided_imitation", 1)] in two_seeds
+
+
+def test_default_jobs_on_a_cpu_is_a_process_per_group_up_to_the_cores():
+  cores = os.cpu_count() or 1
+  assert default_jobs(1) == 1
+  assert default_jobs(3) == min(3, cores)
+  assert default_jobs(100) == cores
+
+
+def test_a_workers_failure_is_raised_in_the_main_process(tmp_path):
+  # The worker takes the first group, this process the second (empty) one: the error can only come from the worker.
+  config = TrainConfig(batch_size=4, horizon=4, epochs=2)
+  with pytest.raises(BoxstepError, match="a plan is needed"):
+    train_runs(None, [[("guided", config, tmp_path / "a")], []], jobs=2, no_progress=True)
