@@ -21,6 +21,7 @@ import signal
 import sys
 from collections import deque
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 from boxstep_brax.errors import BoxstepError
@@ -45,7 +46,7 @@ def default_jobs(n_groups: int) -> int:
 def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool) -> None:
   """Trains every run of `runs` (groups of (label, config, run_dir)), `jobs` groups at a time (this process
   takes one, jobs − 1 worker processes the others). A run that fails does not stop the others; the first failure
-  is raised when all have stopped."""
+  is raised when all have stopped, a worker process that died as a BoxstepError."""
   if jobs <= 1 or len(runs) <= 1:
     for position, group in enumerate(runs):
       train_group(plan, group, no_progress, position)
@@ -74,18 +75,27 @@ def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool) -> N
           running.remove(future)
           if future.exception() is not None:
             failures.append(future.exception())
-    except KeyboardInterrupt as e:
-      # A Ctrl-C in a terminal reached the workers too; a signal to this process alone did not. SIGTERM is a
-      # first Ctrl-C to a training worker however often it comes (train.trainer): wait while they save.
+    except BaseException as e:
+      # A Ctrl-C in a terminal reached the workers too; a signal to this process alone, or an error of its own,
+      # did not. SIGTERM is a first Ctrl-C to a training worker however often it comes (train.trainer): wait
+      # while they save.
       for child in multiprocessing.active_children():
         child.terminate()
       wait(running)
-      raise KeyboardInterrupt(str(e) or "interrupted; continue with --resume") from None
+      if isinstance(e, KeyboardInterrupt):
+        raise KeyboardInterrupt(str(e) or "interrupted; continue with --resume") from None
+      raise _worker_death(e) if isinstance(e, BrokenProcessPool) else e
   interrupted = [f for f in failures if isinstance(f, KeyboardInterrupt)]
   if interrupted:
     raise KeyboardInterrupt(str(interrupted[0]))
   if failures:
-    raise failures[0]
+    raise _worker_death(failures[0]) if isinstance(failures[0], BrokenProcessPool) else failures[0]
+
+
+def _worker_death(e: BrokenProcessPool) -> BoxstepError:
+  del e  # its text is the pool's, the same whatever killed the process
+  return BoxstepError("a training worker process died (killed, or out of memory? `--jobs 1` trains in one "
+                      "process); every run's checkpoints are intact: continue with --resume")
 
 
 def train_group(plan, group: list[tuple], no_progress: bool, position: int = 0) -> None:

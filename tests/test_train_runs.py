@@ -35,3 +35,20 @@ def test_a_workers_failure_is_raised_in_the_main_process(tmp_path):
   config = TrainConfig(batch_size=4, horizon=4, epochs=2)
   with pytest.raises(BoxstepError, match="a plan is needed"):
     train_runs(None, [[("guided", config, tmp_path / "a")], []], jobs=2, no_progress=True)
+
+
+def test_a_worker_that_dies_is_one_line_with_resume(tmp_path):
+  import multiprocessing
+  import threading
+
+  from plans import step_plan
+
+  # The worker is killed (as the OOM killer would) while it builds and compiles its trainer.
+  config = TrainConfig(batch_size=4, horizon=4, epochs=2)
+  killer = threading.Timer(8.0, lambda: [child.kill() for child in multiprocessing.active_children()])
+  killer.start()
+  try:
+    with pytest.raises(BoxstepError, match=r"worker process died .*--jobs 1.*--resume"):
+      train_runs(step_plan(), [[("guided", config, tmp_path / "a")], []], jobs=2, no_progress=True)
+  finally:
+    killer.cancel()
