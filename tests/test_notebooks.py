@@ -32,11 +32,11 @@ NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 # that needs more is too slow for CI.
 TINY = {
     "01_plan": ({"ANIMATION_FRAMES": 4}, 90),
-    # The trainer settings of `boxstep reproduce --scale test` (|B| = 4, N = 4, one Newton iteration) but its
-    # guided transits: with the same plan (CMGMP seed 0) the unguided trainer is the program reproduce's
-    # unguided run compiles.
+    # The trainer settings of `boxstep reproduce --scale test` (|B| = 4, N = 4, one Newton iteration, its guided
+    # transits): with the same plan (CMGMP seed 0) both trainers are the programs reproduce's runs compile.
     "02_train": ({"BATCH_SIZE": 4, "HORIZON": 4, "EPOCHS": 3, "VALIDATION_SIZE": 4, "VALIDATION_EVERY": 2,
-                  "CHECKPOINT_EVERY": 2, "SOLVER_ITERATIONS": 1, "PLOT_EVERY": 1, "ROLLOUT_STEPS": 20}, 900),
+                  "CHECKPOINT_EVERY": 2, "SOLVER_ITERATIONS": 1, "PLOT_EVERY": 1, "ROLLOUT_STEPS": 20,
+                  "GUIDED_TRANSIT_SPEED": 0.5, "GUIDED_EPISODE_TRANSITS": True}, 900),
     # The evaluation settings of the test scale (2 episodes of 20 steps), as tests/test_eval.py uses them. The
     # reproductions committed under results/ stay out of it: 03 evaluates what 02 trained, or trains its own.
     "03_evaluate": ({"LOOK_IN_RESULTS": False, "FALLBACK_SCALE": "test", "EPISODES": 2, "HORIZON": 20,
