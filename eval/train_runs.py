@@ -14,7 +14,6 @@ SIGTERM (Linux) and saves likewise.
 
 from __future__ import annotations
 
-import json
 import multiprocessing
 import os
 import signal
@@ -29,9 +28,10 @@ from boxstep_brax.errors import BoxstepError
 
 def training_groups(configs: dict) -> list[list]:
   """The keys of `configs` (a dict of TrainConfig) grouped by their compiled epoch settings, in first-seen order."""
+  from train.trainer import compiled_settings
   groups: dict[str, list] = {}
   for key, config in configs.items():
-    groups.setdefault(json.dumps(config.epoch_settings(), sort_keys=True), []).append(key)
+    groups.setdefault(compiled_settings(config), []).append(key)
   return list(groups.values())
 
 
@@ -84,16 +84,18 @@ def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool) -> N
       wait(running)
       if isinstance(e, KeyboardInterrupt):
         raise KeyboardInterrupt(str(e) or "interrupted; continue with --resume") from None
-      raise _worker_death(e) if isinstance(e, BrokenProcessPool) else e
+      raise _reportable(e)
   interrupted = [f for f in failures if isinstance(f, KeyboardInterrupt)]
   if interrupted:
     raise KeyboardInterrupt(str(interrupted[0]))
   if failures:
-    raise _worker_death(failures[0]) if isinstance(failures[0], BrokenProcessPool) else failures[0]
+    raise _reportable(failures[0])
 
 
-def _worker_death(e: BrokenProcessPool) -> BoxstepError:
-  del e  # its text is the pool's, the same whatever killed the process
+def _reportable(e: BaseException) -> BaseException:
+  """`e`, or for a worker process that died a BoxstepError (the pool's own text is the same whatever killed it)."""
+  if not isinstance(e, BrokenProcessPool):
+    return e
   return BoxstepError("a training worker process died (killed, or out of memory? `--jobs 1` trains in one "
                       "process); every run's checkpoints are intact: continue with --resume")
 

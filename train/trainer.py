@@ -302,9 +302,14 @@ def plan_fingerprint(plan: Plan) -> str:
   return h.hexdigest()
 
 
+def compiled_settings(config: TrainConfig) -> str:
+  """What of `config` a Trainer compiles, as a key: configs equal in it share one compiled trainer."""
+  return json.dumps(config.epoch_settings(), sort_keys=True)
+
+
 def get_trainer(plan: Plan, config: TrainConfig) -> Trainer:
   """A Trainer for (plan, config), reused when only run-length settings differ (saves recompiles)."""
-  key = (plan_fingerprint(plan), json.dumps(config.epoch_settings(), sort_keys=True), bool(jax.config.jax_enable_x64),
+  key = (plan_fingerprint(plan), compiled_settings(config), bool(jax.config.jax_enable_x64),
          tuple(jax.local_devices()))
   if key not in _TRAINERS:
     _TRAINERS[key] = Trainer(plan, config)
