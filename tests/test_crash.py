@@ -20,6 +20,7 @@ from train.config import TrainConfig
 from train.trainer import train
 
 from plans import step_plan
+from processes import wait_for_a_checkpoint
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # Many epochs with a checkpoint after each: after the compile, the run is mostly Orbax saves, so a kill at a
@@ -32,14 +33,6 @@ def _cli(plan_file, out, *extra):
   sets = [a for k, v in SETTINGS.items() for a in ("--set", f"{k}={v}")]
   return [sys.executable, "-m", "boxstep.cli", "train", "--mode", "guided", "--plan", str(plan_file), "--out",
           str(out), "--no-progress", *sets, *extra]
-
-
-def _wait_for_a_checkpoint(proc, out, timeout=600):
-  deadline = time.time() + timeout
-  while not checkpoints.checkpoint_steps(out)["latest"]:
-    assert proc.poll() is None, "the training subprocess ended before its first checkpoint"
-    assert time.time() < deadline, "no checkpoint within the timeout"
-    time.sleep(0.05)
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +52,7 @@ def test_sigkill_at_a_random_moment_then_resume(reference, tmp_path, trial, priv
   proc = subprocess.Popen(_cli(plan_file, out), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                           env=private_cache_env)
   try:
-    _wait_for_a_checkpoint(proc, out)
+    wait_for_a_checkpoint(proc, out)
     time.sleep(random.Random(trial).uniform(0.0, 1.5))
   finally:
     proc.send_signal(signal.SIGKILL)
@@ -82,7 +75,7 @@ def test_sigint_saves_a_checkpoint_and_exits_cleanly(reference, tmp_path, privat
   proc = subprocess.Popen(_cli(plan_file, out, "--set", "epochs=100000"), cwd=ROOT, stdout=subprocess.PIPE,
                           stderr=subprocess.PIPE, text=True, env=private_cache_env)
   try:
-    _wait_for_a_checkpoint(proc, out)
+    wait_for_a_checkpoint(proc, out)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
   finally:

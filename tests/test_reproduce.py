@@ -21,15 +21,9 @@ from eval.reproduce import COLUMNS, PAPER
 from eval.scales import SCALES, get_scale
 from train import checkpoints
 
+from processes import wait_for_a_checkpoint
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-
-def _wait_for_a_checkpoint(proc, run, timeout=600):
-  deadline = time.time() + timeout
-  while not checkpoints.checkpoint_steps(run)["latest"]:
-    assert proc.poll() is None, f"the reproduce ended before {run.name}'s first checkpoint"
-    assert time.time() < deadline, f"no checkpoint of {run.name} within the timeout"
-    time.sleep(0.05)
 
 
 @pytest.fixture(scope="module")
@@ -143,7 +137,7 @@ def test_sigterm_to_a_reproduce_stops_its_worker_too_each_run_saved(results, tmp
   runs = [out / "runs" / "guided_s0", out / "runs" / "unguided_s0"]
   try:
     for run in runs:
-      _wait_for_a_checkpoint(proc, run)
+      wait_for_a_checkpoint(proc, run)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
   finally:
