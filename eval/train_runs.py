@@ -56,6 +56,7 @@ def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool) -> N
   running: set = set()
   context = multiprocessing.get_context("spawn")  # JAX's threads do not survive a fork
   workers = min(jobs, len(runs)) - 1
+  others = set(multiprocessing.active_children())  # child processes of the caller's, not this pool's
   with ProcessPoolExecutor(workers, mp_context=context, initializer=_worker_init) as pool:
     try:
       while todo or running:
@@ -79,7 +80,7 @@ def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool) -> N
       # A Ctrl-C in a terminal reached the workers too; a signal to this process alone, or an error of its own,
       # did not. SIGTERM is a first Ctrl-C to a training worker however often it comes (train.trainer): wait
       # while they save.
-      for child in multiprocessing.active_children():
+      for child in set(multiprocessing.active_children()) - others:
         child.terminate()
       wait(running)
       if isinstance(e, KeyboardInterrupt):

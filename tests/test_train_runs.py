@@ -1,5 +1,5 @@
 """eval/train_runs.py: runs grouped by the trainer they compile; a worker process's failure reaches the main one.
-(An interrupted reproduce with a worker: tests/test_crash.py.)"""
+(An interrupted reproduce with a worker: tests/test_reproduce.py.)"""
 
 import os
 
@@ -52,3 +52,24 @@ def test_a_worker_that_dies_is_one_line_with_resume(tmp_path):
       train_runs(step_plan(), [[("guided", config, tmp_path / "a")], []], jobs=2, no_progress=True)
   finally:
     killer.cancel()
+
+
+def test_an_error_of_the_main_process_stops_its_workers_and_no_other_child(tmp_path):
+  import multiprocessing
+  import time
+
+  from plans import step_plan
+
+  # The worker takes the first group; this process fails at once on its own (None is no config).
+  bystander = multiprocessing.get_context("spawn").Process(target=time.sleep, args=(120,))
+  bystander.start()
+  try:
+    config = TrainConfig(batch_size=4, horizon=4, epochs=2)
+    with pytest.raises(AttributeError):
+      train_runs(step_plan(), [[("guided", config, tmp_path / "a")], [("guided", None, tmp_path / "b")]], jobs=2,
+                 no_progress=True)
+    assert bystander.is_alive(), "a child process that the pool did not start was stopped"
+    assert multiprocessing.active_children() == [bystander]
+    assert not (tmp_path / "a" / "metrics.jsonl").exists(), "the worker trained on after the main process failed"
+  finally:
+    bystander.kill()
