@@ -26,7 +26,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # Many epochs with a checkpoint after each: after the compile, the run is mostly Orbax saves, so a kill at a
 # random moment of it lands in or between saves.
 SETTINGS = dict(batch_size=4, horizon=4, epochs=40, validation_every=5, validation_size=4, checkpoint_every=1,
-                learning_rate=1e-2)
+                learning_rate=1e-2, solver_iterations=2)  # 2, not 6: a faster compile (tests/test_train.py's TINY)
 
 
 def _cli(plan_file, out, *extra):

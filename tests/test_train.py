@@ -23,8 +23,11 @@ from train.trainer import Trainer, get_trainer, mean_of_finite_episodes, train
 
 from plans import step_plan
 
+# Two Newton iterations, not the default 6: the unrolled solve (BoxStepEnv's step) is still in every gradient,
+# and the epoch compiles in 113 s instead of 146 s on one core (2026-12-17); physics against converged MuJoCo
+# is tests/test_physics.py's.
 TINY = dict(batch_size=4, horizon=4, epochs=5, validation_every=2, validation_size=4, checkpoint_every=2,
-            learning_rate=1e-2)
+            learning_rate=1e-2, solver_iterations=2)
 
 
 @pytest.fixture(scope="module")
@@ -422,9 +425,12 @@ def test_bad_config_is_refused_naming_the_key(overrides, match):
 
 # -- devices ----------------------------------------------------------------------------------------
 
-def test_two_host_devices_give_the_first_epoch_loss_of_one(tiny_run, tmp_path):
-  # TINY's settings, so that the one-device epoch is tiny_run's program and can load from the session's
-  # compilation cache (JAX leaves the device-count flag out of its cache key); the two-device one compiles.
+def test_two_host_devices_give_the_first_epoch_loss_of_one(tiny_run, plan, tmp_path):
+  # The one-device loss from tiny_run's trainer in this process (compiled already); the two-device one in a
+  # process with two host devices (the device count is fixed at JAX's start). Only the latter compiles.
+  with jax.enable_x64(True):
+    trainer = get_trainer(plan, TrainConfig(**TINY))
+    one = float(trainer.epoch_step(trainer.init_state(), 0)[1]["loss"])
   script = textwrap.dedent("""
       import json, sys
       sys.path.insert(0, "tests")
@@ -433,14 +439,9 @@ def test_two_host_devices_give_the_first_epoch_loss_of_one(tiny_run, tmp_path):
       from train.config import TrainConfig
       from train.trainer import Trainer
       jax.config.update("jax_enable_x64", True)
-      cfg = TrainConfig(**json.loads(sys.argv[1]))
-      plan = step_plan()
-      losses = []
-      for devices in (jax.devices()[:1], jax.devices()[:2]):
-          tr = Trainer(plan, cfg, devices=devices)
-          _, m = tr.epoch_step(tr.init_state(), 0)
-          losses.append(float(m["loss"]))
-      print(json.dumps({"n": jax.device_count(), "losses": losses}))
+      tr = Trainer(step_plan(), TrainConfig(**json.loads(sys.argv[1])), devices=jax.devices()[:2])
+      _, m = tr.epoch_step(tr.init_state(), 0)
+      print(json.dumps({"n": jax.device_count(), "loss": float(m["loss"])}))
   """)
   env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
   out = subprocess.run([sys.executable, "-c", script, json.dumps(TINY)], capture_output=True, text=True, env=env,
@@ -448,8 +449,7 @@ def test_two_host_devices_give_the_first_epoch_loss_of_one(tiny_run, tmp_path):
   assert out.returncode == 0, out.stderr[-2000:]
   result = json.loads(out.stdout.strip().splitlines()[-1])
   assert result["n"] == 2
-  one, two = result["losses"]
-  assert np.isfinite(one) and two == pytest.approx(one, rel=1e-9)
+  assert np.isfinite(one) and result["loss"] == pytest.approx(one, rel=1e-9)
 
 
 def test_g2_overhang_reaches_the_trainers_regions(plan):
