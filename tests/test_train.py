@@ -24,8 +24,9 @@ from train.trainer import Trainer, get_trainer, mean_of_finite_episodes, train
 from plans import step_plan
 
 # Two Newton iterations, not the default 6: the unrolled solve (BoxStepEnv's step) is still in every gradient,
-# and the epoch compiles in 113 s instead of 146 s on one core (2026-12-17); physics against converged MuJoCo
-# is tests/test_physics.py's.
+# and the first epoch (tracing and compiling, no cache) takes 113 s instead of 146 s on one core of this machine
+# (2026-12-17, Trainer(step_plan(), TINY).epoch_step timed in a fresh process); physics against converged
+# MuJoCo is tests/test_physics.py's.
 TINY = dict(batch_size=4, horizon=4, epochs=5, validation_every=2, validation_size=4, checkpoint_every=2,
             learning_rate=1e-2, solver_iterations=2)
 
