@@ -19,7 +19,7 @@ from boxstep_brax.geometry import finger_on_pushing_side
 from train import checkpoints, networks
 from train.config import TrainConfig
 from train.reset import MAX_BOX_SPEED, dagger_batch, trim_length
-from train.trainer import Trainer, get_trainer, mean_of_finite_episodes, train
+from train.trainer import Trainer, compiled_settings, get_trainer, mean_of_finite_episodes, train
 
 from plans import step_plan
 
@@ -506,12 +506,21 @@ def test_goal_band_draws_half_the_g2_batches_near_the_goal(plan):
 
 
 def test_nonfinite_updates_are_skipped_and_stop_the_run(plan, tmp_path, monkeypatch):
-  # A batch of NaN initial states stands in for a contact solve that blew up.
-  import train.trainer as trainer_module
-  real = trainer_module.region_batch
-  monkeypatch.setattr(trainer_module, "region_batch",
-                      lambda *a, **k: (real(*a, **k)[0] * jp.nan, real(*a, **k)[1]))
-  config = TrainConfig(**dict(TINY, dagger_prob=0.0, max_nonfinite_in_a_row=2))
+  # A NaN in the policy's output bias makes one action, and so the physics, every episode's loss and every
+  # gradient NaN, as a contact solve that blew up would. It enters the epoch as data (the training state), so
+  # the run uses TINY's compiled epoch: NaN states from a patched sampler would change the epoch's code and cost
+  # a compile of their own. max_nonfinite_in_a_row is a run-only setting (train/config.py).
+  real_init_state = Trainer.init_state
+
+  def nan_bias_state(self):
+    state = real_init_state(self)
+    params = jax.tree_util.tree_map(lambda x: x, state.params)
+    params["params"]["output"]["bias"] = params["params"]["output"]["bias"].at[0].set(jp.nan)
+    return state.replace(params=params)
+
+  monkeypatch.setattr(Trainer, "init_state", nan_bias_state)
+  config = TrainConfig(**dict(TINY, max_nonfinite_in_a_row=2))
+  assert compiled_settings(config) == compiled_settings(TrainConfig(**TINY))
   out = tmp_path / "nan"
   rows = []
   with pytest.raises(BoxstepError, match="2 non-finite losses or gradients in a row"):
@@ -520,9 +529,13 @@ def test_nonfinite_updates_are_skipped_and_stop_the_run(plan, tmp_path, monkeypa
   assert all(r["nonfinite_episodes"] == config.batch_size for r in rows)
   saved, *_ = checkpoints.load_policy(out, "latest")
   initial = networks.init_policy_params(jax.random.split(jax.random.PRNGKey(config.seed))[0], config.init_scale)
+  saved_bias = np.asarray(saved["params"]["output"]["bias"])
+  assert np.isnan(saved_bias[0]) and np.all(np.isfinite(saved_bias[1:]))
+  saved["params"]["output"]["bias"] = initial["params"]["output"]["bias"]  # the rest was never updated either
   for a, b in zip(jax.tree_util.tree_leaves(saved), jax.tree_util.tree_leaves(initial)):
-    assert np.all(np.isfinite(a))
-    np.testing.assert_array_equal(np.asarray(a), np.asarray(b))  # never updated with a NaN gradient
+    assert np.all(np.isfinite(a))  # an update from a NaN gradient would have made every parameter NaN
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+  np.testing.assert_array_equal(saved_bias[1:], np.asarray(initial["params"]["output"]["bias"])[1:])
 
 
 def test_each_episode_gradient_is_clipped_to_its_own_norm():
