@@ -1,10 +1,32 @@
-"""Helpers for tests that start a training process and interrupt it."""
+"""Helpers for tests that start a training process (and interrupt it)."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import time
 
 from train import checkpoints
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def boxstep_in_a_new_process(*args: str, timeout: float = 1200) -> subprocess.CompletedProcess:
+  """`boxstep ARGS` in a process of its own; fails the test unless it exits 0.
+
+  For a run that should share a compile with other tests' runs: the persistent compilation cache's key is the
+  lowered program, and JAX lowers an epoch differently after other traces in the same process (measured
+  2026-12-17 on the test scale's trainers: the guided epoch lowered after the unguided one holds a second copy
+  of jax.random's `_uniform`; the unguided epoch lowered after the guided trainer's validation functions, extra
+  copies of jnp's `_where` and `remainder`), so its key differs and the cache misses. A trainer traced first in
+  its process lowers alike wherever that process is (a CLI run, `boxstep reproduce`'s pool worker or main
+  process), and those share entries.
+  """
+  proc = subprocess.run([sys.executable, "-m", "boxstep.cli", *args], cwd=ROOT, capture_output=True, text=True,
+                        timeout=timeout)
+  assert proc.returncode == 0, f"boxstep {' '.join(args)}: exit {proc.returncode}\n{proc.stderr[-4000:]}"
+  return proc
 
 
 def wait_for_a_checkpoint(proc, run, timeout: float = 600) -> None:

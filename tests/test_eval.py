@@ -1,7 +1,7 @@
 """`boxstep eval`: a checkpoint of a tiny CPU run, its JSON against a direct rollout, and bad input.
 
-The run is trained once per module with the `test` scale's settings (one Newton iteration, |B| = N = 4),
-so the trainer's compile is shared with the reproduce test when both run in one session.
+The run is trained once per module with the `test` scale's settings (one Newton iteration, |B| = N = 4), in a
+process of its own, so the trainer's compile is shared with the reproduce test when both run in one session.
 """
 
 import json
@@ -18,6 +18,8 @@ from boxstep_brax.sampler import sample_states, sampling_regions
 from eval.rollout import end_places, final_metrics, finger_places, settling_metrics
 from eval.scales import SCALES
 
+from processes import boxstep_in_a_new_process
+
 EPISODES, HORIZON = SCALES["test"]["eval"]["episodes"], SCALES["test"]["eval"]["horizon"]
 
 
@@ -29,12 +31,15 @@ def plan():
 
 @pytest.fixture(scope="module")
 def run_dir(plan, tmp_path_factory):
-  from train.config import TrainConfig
-  from train.trainer import train
-  config = TrainConfig(**dict(SCALES["test"]["train"], epochs=3), mode="guided", seed=0)
-  path = tmp_path_factory.mktemp("eval") / "run"
-  train(plan=plan, config=config, checkpoint_dir=path)
-  return path
+  # `boxstep train` in a process of its own, so that it finds `boxstep reproduce --scale test`'s guided trainer
+  # in the compilation cache (tests/processes.py says why).
+  from boxstep_brax import save_plan
+  work = tmp_path_factory.mktemp("eval")
+  plan_file = save_plan(plan, work / "plan.npz")
+  settings = [a for k, v in dict(SCALES["test"]["train"], epochs=3).items() for a in ("--set", f"{k}={v}")]
+  boxstep_in_a_new_process("train", "--mode", "guided", "--set", "seed=0", "--plan", str(plan_file),
+                           "--out", str(work / "run"), "--no-progress", *settings)
+  return work / "run"
 
 
 def one_line_error(capsys, *words):
