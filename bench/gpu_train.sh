@@ -6,6 +6,7 @@
 #   typing-inspection==0.4.5 qpsolvers==4.13.0 clarabel==0.11.1
 # Then a device call carrying .whl and .gpu_carry (made by unpacking the last call's files, see below):
 #   [TRAIN_TIMEOUT_S=480] [PLAN_SEED=S | PLAN=FILE [TASK=FILE]] [INIT_FROM=RUN] [ENV_BENCH_S=SECONDS] \
+#   [CHECKPOINTS='start best latest'] \
 #   bash bench/gpu_train.sh MODE NAME TIME_BUDGET_S EPISODES [KEY=VALUE ...]
 # It trains `boxstep train --mode MODE --out runs/NAME` at the paper scale's settings plus the KEY=VALUE
 # overrides, for TIME_BUDGET_S seconds (compilation included), then `boxstep eval` on EPISODES G1 states.
@@ -17,8 +18,10 @@
 # --task`); INIT_FROM (a carried run directory) starts a new run from that run's best policy (`boxstep train
 # --init-from`). Status: run end to end (and resumed) on CPU with tiny overrides, on H100s (2026-12-15 and
 # -16: results/gpu-h100-2026-12-16*, with PLAN and INIT_FROM) and on an H200 with TASK (2026-12-16, cut off
-# before its evaluations: results/cpu-2026-12-16-finger-friction). Give TRAIN_TIMEOUT_S room below the
-# call's limit (`run` may grant less than asked when little device time is left) for packing and evaluating.
+# before its evaluations: results/cpu-2026-12-16-finger-friction); CHECKPOINTS and the start checkpoint's time
+# from the train command's start on CPU only (2026-12-17, tiny overrides, bench/device_setup.sh replaced by the
+# venv). Give TRAIN_TIMEOUT_S room below the call's limit (`run` may grant less than asked when little device time
+# is left) for packing and evaluating.
 set -o pipefail
 mode=$1 name=$2 budget=$3 episodes=$4
 shift 4
@@ -44,8 +47,8 @@ task=()
 [ -n "$TASK" ] && task=(--task "$TASK")
 sets=(--config /tmp/paper_train.json --set checkpoint_every=25 --set "time_budget_s=$budget")
 for kv in "$@"; do sets+=(--set "$kv"); done
-start=$(date +%s)
 [ -f "$plan" ] || python3 -m boxstep.cli plan --seed "$plan_seed" --tries "$plan_tries" --out "$plan" | tail -2
+start=$(date +%s)
 timeout -s INT "${TRAIN_TIMEOUT_S:-480}" python3 -m boxstep.cli train --mode "$mode" --plan "$plan" --out "runs/$name" --no-progress \
   "${task[@]}" "${sets[@]}" "${resume[@]}" 2>&1 | grep -v -i -E "warn|warp" | tee "$OUT/train.log"
 echo "train rc ${PIPESTATUS[0]}, $(( $(date +%s) - start )) s" | tee -a "$OUT/train.log"
@@ -58,9 +61,11 @@ tar czf "$OUT/jax_cache.tgz" -C /tmp/jax_cache .
 cks=(best latest)
 if [ -d "runs/$name/checkpoints/start" ]; then
   cks=(start best latest)
-  echo "start checkpoint $(( $(stat -c %Y "runs/$name/checkpoints/start") - $(stat -c %Y "runs/$name/config.json") )) s" \
-    "after the run began" | tee -a "$OUT/train.log"
+  ck_time=$(stat -c %Y "runs/$name/checkpoints/start")
+  echo "start checkpoint $(( ck_time - $(stat -c %Y "runs/$name/config.json") )) s after the run began," \
+    "$(( ck_time - start )) s after the train command began" | tee -a "$OUT/train.log"
 fi
+[ -n "$CHECKPOINTS" ] && read -r -a cks <<< "$CHECKPOINTS"  # e.g. CHECKPOINTS=start, when device time is short
 for ck in "${cks[@]}"; do
   python3 -m boxstep.cli eval --run "runs/$name" --checkpoint $ck --episodes "$episodes" \
     --json "$OUT/eval_$ck.json" 2>&1 | grep -v -i -E "warn|warp" | tail -6 | tee -a "$OUT/train.log"
