@@ -12,16 +12,22 @@ from train import checkpoints
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
+def set_args(settings: dict) -> list[str]:
+  """A TrainConfig override dict as `boxstep` command-line arguments: --set KEY=VALUE for each."""
+  return [a for key, value in settings.items() for a in ("--set", f"{key}={value}")]
+
+
 def boxstep_in_a_new_process(*args: str, timeout: float = 1200) -> subprocess.CompletedProcess:
   """`boxstep ARGS` in a process of its own; fails the test unless it exits 0.
 
   For a run that should share a compile with other tests' runs: the persistent compilation cache's key is the
-  lowered program, and JAX lowers an epoch differently after other traces in the same process (measured
-  2026-12-17 on the test scale's trainers: the guided epoch lowered after the unguided one holds a second copy
-  of jax.random's `_uniform`; the unguided epoch lowered after the guided trainer's validation functions, extra
-  copies of jnp's `_where` and `remainder`), so its key differs and the cache misses. A trainer traced first in
-  its process lowers alike wherever that process is (a CLI run, `boxstep reproduce`'s pool worker or main
-  process), and those share entries.
+  lowered program, and JAX lowers an epoch differently after other traces in the same process, so its key
+  differs and the cache misses. Measured 2026-12-17 on the test scale's trainers by diffing
+  `epoch_step.lower(...).as_text(debug_info=False)` across processes: the guided epoch lowered after the
+  unguided one holds a second copy of jax.random's `_uniform`; the unguided epoch lowered after the guided
+  trainer's validation functions (a script in notebook 02's order), extra copies of jnp's `_where` and
+  `remainder`; each lowered first in its process, the text is the same. In CI the cache entries agree: a CLI
+  run, `boxstep reproduce`'s pool worker and its main process write and find the same keys.
   """
   proc = subprocess.run([sys.executable, "-m", "boxstep.cli", *args], cwd=ROOT, capture_output=True, text=True,
                         timeout=timeout)

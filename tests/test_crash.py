@@ -3,7 +3,6 @@ interrupted run (SIGINT) saves its last epoch. (An interrupted reproduce with a 
 tests/test_reproduce.py.)"""
 
 import json
-import os
 import random
 import signal
 import subprocess
@@ -20,9 +19,8 @@ from train.config import TrainConfig
 from train.trainer import train
 
 from plans import step_plan
-from processes import wait_for_a_checkpoint
+from processes import ROOT, set_args, wait_for_a_checkpoint
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # Many epochs with a checkpoint after each: after the compile, the run is mostly Orbax saves, so a kill at a
 # random moment of it lands in or between saves.
 SETTINGS = dict(batch_size=4, horizon=4, epochs=40, validation_every=5, validation_size=4, checkpoint_every=1,
@@ -30,9 +28,8 @@ SETTINGS = dict(batch_size=4, horizon=4, epochs=40, validation_every=5, validati
 
 
 def _cli(plan_file, out, *extra):
-  sets = [a for k, v in SETTINGS.items() for a in ("--set", f"{k}={v}")]
   return [sys.executable, "-m", "boxstep.cli", "train", "--mode", "guided", "--plan", str(plan_file), "--out",
-          str(out), "--no-progress", *sets, *extra]
+          str(out), "--no-progress", *set_args(SETTINGS), *extra]
 
 
 @pytest.fixture(scope="module")

@@ -18,7 +18,7 @@ from boxstep_brax.sampler import sample_states, sampling_regions
 from eval.rollout import end_places, final_metrics, finger_places, settling_metrics
 from eval.scales import SCALES
 
-from processes import boxstep_in_a_new_process
+from processes import boxstep_in_a_new_process, set_args
 
 EPISODES, HORIZON = SCALES["test"]["eval"]["episodes"], SCALES["test"]["eval"]["horizon"]
 
@@ -36,9 +36,8 @@ def run_dir(plan, tmp_path_factory):
   from boxstep_brax import save_plan
   work = tmp_path_factory.mktemp("eval")
   plan_file = save_plan(plan, work / "plan.npz")
-  settings = [a for k, v in dict(SCALES["test"]["train"], epochs=3).items() for a in ("--set", f"{k}={v}")]
-  boxstep_in_a_new_process("train", "--mode", "guided", "--set", "seed=0", "--plan", str(plan_file),
-                           "--out", str(work / "run"), "--no-progress", *settings)
+  boxstep_in_a_new_process("train", "--mode", "guided", "--plan", str(plan_file), "--out", str(work / "run"),
+                           "--no-progress", *set_args(dict(SCALES["test"]["train"], epochs=3, seed=0)))
   return work / "run"
 
 

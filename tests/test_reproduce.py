@@ -21,9 +21,8 @@ from eval.reproduce import COLUMNS, PAPER
 from eval.scales import SCALES, get_scale
 from train import checkpoints
 
-from processes import wait_for_a_checkpoint
+from processes import ROOT, wait_for_a_checkpoint
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 @pytest.fixture(scope="module")

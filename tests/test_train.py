@@ -22,6 +22,7 @@ from train.reset import MAX_BOX_SPEED, dagger_batch, trim_length
 from train.trainer import Trainer, compiled_settings, get_trainer, mean_of_finite_episodes, train
 
 from plans import step_plan
+from processes import set_args
 
 # Two Newton iterations, not the default 6: the unrolled solve (BoxStepEnv's step) is still in every gradient,
 # and the first epoch (tracing and compiling, no cache) takes 113 s instead of 146 s on one core of this machine
@@ -155,8 +156,7 @@ def test_tiny_run_from_the_command_line(tiny_run, plan, capsys, tmp_path):
   from boxstep_brax import save_plan
   plan_file = str(save_plan(plan, tmp_path / "plan.npz"))
   out = tmp_path / "run"
-  settings = [a for key, value in TINY.items() for a in ("--set", f"{key}={value}")]
-  command = ["train", "--mode", "guided", "--plan", plan_file, "--out", str(out), "--no-progress", *settings]
+  command = ["train", "--mode", "guided", "--plan", plan_file, "--out", str(out), "--no-progress", *set_args(TINY)]
   rc = main(command)
   cap = capsys.readouterr()
   assert rc == 0, cap.err
@@ -510,13 +510,16 @@ def test_nonfinite_updates_are_skipped_and_stop_the_run(plan, tmp_path, monkeypa
   # gradient NaN, as a contact solve that blew up would. It enters the epoch as data (the training state), so
   # the run uses TINY's compiled epoch: NaN states from a patched sampler would change the epoch's code and cost
   # a compile of their own. max_nonfinite_in_a_row is a run-only setting (train/config.py).
+  def with_a_nan_bias(params):
+    params = jax.tree_util.tree_map(jp.asarray, params)  # a copy: the nested dicts are new
+    params["params"]["output"]["bias"] = params["params"]["output"]["bias"].at[0].set(jp.nan)
+    return params
+
   real_init_state = Trainer.init_state
 
   def nan_bias_state(self):
     state = real_init_state(self)
-    params = jax.tree_util.tree_map(lambda x: x, state.params)
-    params["params"]["output"]["bias"] = params["params"]["output"]["bias"].at[0].set(jp.nan)
-    return state.replace(params=params)
+    return state.replace(params=with_a_nan_bias(state.params))
 
   monkeypatch.setattr(Trainer, "init_state", nan_bias_state)
   config = TrainConfig(**dict(TINY, max_nonfinite_in_a_row=2))
@@ -528,14 +531,13 @@ def test_nonfinite_updates_are_skipped_and_stop_the_run(plan, tmp_path, monkeypa
   assert [r["skipped"] for r in rows] == [True, True] and rows[-1]["skipped_total"] == 2
   assert all(r["nonfinite_episodes"] == config.batch_size for r in rows)
   saved, *_ = checkpoints.load_policy(out, "latest")
-  initial = networks.init_policy_params(jax.random.split(jax.random.PRNGKey(config.seed))[0], config.init_scale)
-  saved_bias = np.asarray(saved["params"]["output"]["bias"])
-  assert np.isnan(saved_bias[0]) and np.all(np.isfinite(saved_bias[1:]))
-  saved["params"]["output"]["bias"] = initial["params"]["output"]["bias"]  # the rest was never updated either
-  for a, b in zip(jax.tree_util.tree_leaves(saved), jax.tree_util.tree_leaves(initial)):
-    assert np.all(np.isfinite(a))  # an update from a NaN gradient would have made every parameter NaN
+  start = with_a_nan_bias(networks.init_policy_params(jax.random.split(jax.random.PRNGKey(config.seed))[0],
+                                                      config.init_scale))
+  # Never updated: the one NaN where the start had it (assert_array_equal matches NaN to NaN), every other
+  # parameter finite and as it started (an update from a NaN gradient would have made every parameter NaN).
+  for a, b in zip(jax.tree_util.tree_leaves(saved), jax.tree_util.tree_leaves(start)):
+    assert np.isfinite(np.asarray(a)).sum() == np.isfinite(np.asarray(b)).sum()
     np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-  np.testing.assert_array_equal(saved_bias[1:], np.asarray(initial["params"]["output"]["bias"])[1:])
 
 
 def test_each_episode_gradient_is_clipped_to_its_own_norm():
