@@ -173,19 +173,20 @@ def test_tiny_run_from_the_command_line(tiny_run, plan, capsys, tmp_path):
 
 
 def test_training_lowers_the_guided_loss(tiny_run, plan):
-  # The objective on the batches of the run's epochs (drawn again from the same keys, the DAgger ones with
-  # the initial policy), before and after training. Over N = 4 steps most of eq. (1) is the goal distance,
-  # which 0.08 s of pushing barely changes, so the drop is small (about 1 %) but it must be there.
+  # The objective (eq. (1) over N steps) on the run's validation states, G1 states that no epoch trained on,
+  # with the initial policy and the trained one, through the trainer's validation function that the run
+  # compiled (no compile of its own: a batch-drawing and loss compile of its own took ~240 s of CI). It fell
+  # from 0.479 to 0.427 when measured (2026-12-17); the 1e-3 margin is a drop, not noise.
   out, config, params, metrics = tiny_run
   with jax.enable_x64(config.float64):
     trainer = get_trainer(plan, config)
     initial = trainer.init_state()
-    batches = [trainer.draw_batch(jax.random.fold_in(trainer.epoch_key, e), initial)[0]
-               for e in range(config.epochs)]
-    loss = jax.jit(lambda p, s: trainer._batch_loss(p, initial.normalizer, s)[0])
-    before = np.mean([float(loss(initial.params, b)) for b in batches])
-    after = np.mean([float(loss(params["policy"], b)) for b in batches])
+    before = float(trainer.validation_loss(initial))
+    trained = initial.replace(params=jax.device_put(params["policy"], trainer.replicated))
+    after = float(trainer.validation_loss(trained))
   assert np.isfinite(before) and after < before - 1e-3, (before, after)
+  rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+  assert rows[-1]["validation_loss"] == pytest.approx(after, rel=1e-9)  # the run's own last validation
   assert not any(r["skipped"] for r in metrics["history"])
 
 
