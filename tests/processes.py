@@ -26,7 +26,8 @@ def boxstep_in_a_new_process(*args: str, timeout: float = 1200) -> subprocess.Co
   `epoch_step.lower(...).as_text(debug_info=False)` across processes: the guided epoch lowered after the
   unguided one holds a second copy of jax.random's `_uniform`; the unguided epoch lowered after the guided
   trainer's validation functions (a script in notebook 02's order), extra copies of jnp's `_where` and
-  `remainder`; each lowered first in its process, the text is the same. In CI the cache entries agree: a CLI
+  `remainder`; each lowered first in its process, or after `jax.clear_caches()` (as the notebooks do before
+  each mode), the text is the same. In CI the cache entries agree: a CLI
   run, `boxstep reproduce`'s pool worker and its main process write and find the same keys.
   """
   proc = subprocess.run([sys.executable, "-m", "boxstep.cli", *args], cwd=ROOT, capture_output=True, text=True,

@@ -33,9 +33,11 @@ NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 TINY = {
     "01_plan": ({"ANIMATION_FRAMES": 4}, 90),
     # The trainer settings of `boxstep reproduce --scale test` (|B| = 4, N = 4, one Newton iteration, its guided
-    # transits), with the same plan (CMGMP seed 0): the guided trainer loads reproduce's compile from the cache.
-    # The unguided one does not: lowered after the guided trainer's validation functions in one process, its
-    # program differs (tests/processes.py, measured by diffing the lowered text), so its cache key does too.
+    # transits), with the same plan (CMGMP seed 0): both trainers load reproduce's compiles from the cache. The
+    # notebook clears JAX's tracing caches before each mode; without that the unguided trainer, lowered after
+    # the guided one's validation functions, lowers another program (tests/processes.py) and compiled its own
+    # (~150 s of CI). Measured 2026-12-17: test_reproduce.py and this file in one session wrote reproduce's two
+    # epoch entries and no other.
     "02_train": ({"BATCH_SIZE": 4, "HORIZON": 4, "EPOCHS": 3, "VALIDATION_SIZE": 4, "VALIDATION_EVERY": 2,
                   "CHECKPOINT_EVERY": 2, "SOLVER_ITERATIONS": 1, "PLOT_EVERY": 1, "ROLLOUT_STEPS": 20,
                   "GUIDED_TRANSIT_SPEED": 0.5, "GUIDED_EPISODE_TRANSITS": True}, 900),
