@@ -185,8 +185,7 @@ def test_training_lowers_the_guided_loss(tiny_run, plan):
     trained = initial.replace(params=jax.device_put(params["policy"], trainer.replicated))
     after = float(trainer.validation_loss(trained))
   assert np.isfinite(before) and after < before - 1e-3, (before, after)
-  rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
-  assert rows[-1]["validation_loss"] == pytest.approx(after, rel=1e-9)  # the run's own last validation
+  assert checkpoints.read_metrics(out)[-1]["validation_loss"] == pytest.approx(after, rel=1e-9)  # the run's own
   assert not any(r["skipped"] for r in metrics["history"])
 
 
