@@ -39,13 +39,13 @@ def measure(k: int, batch: int, horizon: int, float64: bool, plan_file: str | No
     trainer = Trainer(plan, config)
     state = trainer.init_state()
     t0 = time.perf_counter()
-    traced = trainer.epoch_step.trace(state, 0)
+    traced = trainer.epoch_fn.trace(state, trainer.epoch_key, 0)
     t1 = time.perf_counter()
     lowered = traced.lower()
     t2 = time.perf_counter()
     compiled = lowered.compile()
     t3 = time.perf_counter()
-    jax.block_until_ready(compiled(state, 0))
+    jax.block_until_ready(compiled(state, trainer.epoch_key, 0))
   return {"trace_s": round(t1 - t0, 1), "lower_s": round(t2 - t1, 1), "compile_s": round(t3 - t2, 1),
           "stablehlo_mb": round(len(lowered.as_text()) / 1e6, 1)}
 

@@ -72,14 +72,15 @@ def bench_one(plan, repeats, epochs, *, batch, horizon, float64, dagger_rollouts
   times = {True: [], False: []}
   t0 = time.perf_counter()
   # Compiled ahead of time (the first epoch's time still includes it) so that its memory plan can be read.
-  epoch_step = trainer.epoch_step.lower(state, 0).compile()  # a Python int, as the trainer passes
+  # The epoch a Python int, as the trainer passes it.
+  epoch_step = trainer.epoch_fn.lower(state, trainer.epoch_key, 0).compile()
   # At least `epochs` timed epochs, and more until each kind has one (which kind an epoch is, is random: a
   # short sweep of one kind lost a GPU call's figures).
   epoch = 0
   while epoch <= epochs or not (times[True] and times[False]):
     if epoch > 10 * epochs + 10:
       raise SystemExit(f"{epoch} epochs and still all of one kind: is dagger_prob 0 or 1?")
-    state, m = epoch_step(state, epoch)
+    state, m = epoch_step(state, trainer.epoch_key, epoch)
     jax.block_until_ready(m["loss"])
     t1 = time.perf_counter()
     if epoch == 0:

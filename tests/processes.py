@@ -23,7 +23,7 @@ def boxstep_in_a_new_process(*args: str, timeout: float = 1200) -> subprocess.Co
   For a run that should share a compile with other tests' runs: the persistent compilation cache's key is the
   lowered program, and JAX lowers an epoch differently after other traces in the same process, so its key
   differs and the cache misses. Measured 2026-12-17 on the test scale's trainers by diffing
-  `epoch_step.lower(...).as_text(debug_info=False)` across processes: the guided epoch lowered after the
+  `epoch_fn.lower(...).as_text(debug_info=False)` across processes: the guided epoch lowered after the
   unguided one holds a second copy of jax.random's `_uniform`; the unguided epoch lowered after the guided
   trainer's validation functions (a script in notebook 02's order), extra copies of jnp's `_where` and
   `remainder`; each lowered first in its process, or after `jax.clear_caches()` (as the notebooks do before

@@ -581,6 +581,26 @@ def test_same_seed_gives_identical_metrics_on_cpu(tiny_run, plan):
     np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
+def test_another_seed_shares_the_compiled_trainer_and_draws_its_own_batches(tiny_run, plan, tmp_path):
+  # The seed's epoch key and validation states are arguments of the compiled functions: a run of seed 1
+  # compiles neither, and its batches and validation states are its own (constants compiled in would repeat
+  # seed 0's: the same state would give the same epoch loss and validation loss under both seeds).
+  _, config, _, _ = tiny_run
+  other = TrainConfig(**dict(TINY, seed=1))
+  with jax.enable_x64(config.float64), compiles_logged() as compiled:
+    zero, one = get_trainer(plan, config), get_trainer(plan, other)
+    assert one.epoch_fn is zero.epoch_fn and one.config.seed == 1
+    state = zero.init_state()
+    losses = [float(t.epoch_step(state, 0)[1]["loss"]) for t in (zero, one)]
+    validation = [float(t.validation_loss(state)) for t in (zero, one)]
+    _, _, metrics = train(plan=plan, config=other, checkpoint_dir=tmp_path / "seed1")
+  assert not [name for name in compiled if "_epoch_step" in name or "_validation" in name], compiled
+  assert losses[0] != losses[1] and validation[0] != validation[1]
+  assert np.isfinite(losses).all() and np.isfinite(validation).all()
+  assert metrics["history"][0]["validation_loss"] != validation[0]  # seed 1's own start, on its own states
+  assert checkpoints.load_policy(tmp_path / "seed1", "latest")[2].seed == 1
+
+
 def test_a_damaged_checkpoint_is_refused_in_one_line(tiny_run, tmp_path):
   import shutil
   out, config, _, _ = tiny_run

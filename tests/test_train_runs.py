@@ -19,8 +19,9 @@ def test_runs_that_share_a_compiled_trainer_are_one_group():
                                                              [("unguided", 0)]]
   assert training_groups(run_configs(get_scale("quick"))) == [[("guided", 0)], [("unguided", 0)],
                                                               [("guided_imitation", 0)]]
-  two_seeds = training_groups(run_configs(get_scale("test", 2)))
-  assert len(two_seeds) == 4 and [("guided", 1), ("guided_imitation", 1)] in two_seeds
+  # The seed is not compiled (train.trainer.compiled_settings): a group holds every seed of its columns.
+  assert training_groups(run_configs(get_scale("test", 2))) == [
+      [("guided", 0), ("guided_imitation", 0), ("guided", 1), ("guided_imitation", 1)], [("unguided", 0), ("unguided", 1)]]
 
 
 def test_default_jobs_on_a_cpu_is_a_process_per_group_up_to_the_cores():

@@ -120,6 +120,9 @@ def raw_input(params, mean, std):
   return {"params": {**params["params"], "hidden_0": {"kernel": kernel, "bias": layer["bias"] - mean @ kernel}}}
 
 
+_COMPILED: dict[tuple, tuple] = {}
+
+
 class Imitation:
   """The compiled pieces of a trainer's imitation start: mixed rollouts with expert labels, and the fit."""
 
@@ -131,8 +134,12 @@ class Imitation:
     self.trainer, self.config = trainer, config
     self.expert = tracking_expert(trainer.env, config.imitation_lookahead, config.imitation_press_taper)
     self.optimizer = optax.adam(LEARNING_RATE)
-    self.rollout = jax.jit(self._rollout)
-    self.fit = jax.jit(self._fit, static_argnums=4)
+    # Shared by the imitations of one compiled trainer with the same expert and rollout length, e.g. a
+    # reproduce's seeds: what the seed changes (states, keys) goes in as arguments.
+    key = (trainer.compiled_key, config.imitation_lookahead, config.imitation_press_taper, config.imitation_steps)
+    if key not in _COMPILED:
+      _COMPILED[key] = jax.jit(self._rollout), jax.jit(self._fit, static_argnums=4)
+    self.rollout, self.fit = _COMPILED[key]
 
   def _rollout(self, params, x0, key, beta):
     """Observations (E, T, 12) and expert actions (E, T, 3) along rollouts mixing expert and policy."""

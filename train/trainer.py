@@ -19,6 +19,7 @@ checkpoint continues the same random stream as an uninterrupted one.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import signal
@@ -103,17 +104,45 @@ class Trainer:
     self.mesh = Mesh(np.array(devices), ("batch",))
     self.batch_sharding = NamedSharding(self.mesh, PartitionSpec("batch"))
     self.replicated = NamedSharding(self.mesh, PartitionSpec())
-    self.init_key, self.epoch_key = jax.random.split(jax.random.PRNGKey(config.seed))
-    self.validation_states = jax.device_put(
-        sample_states(jax.random.PRNGKey(config.seed + VALIDATION_SEED_OFFSET), self.regions, self.task, "G1",
-                      config.validation_size),
-        self.batch_sharding if config.validation_size % len(devices) == 0 else self.replicated)
-    self.epoch_step = jax.jit(self._epoch_step)
-    self.validation_loss = jax.jit(lambda ts: self._batch_loss(ts.params, ts.normalizer,
-                                                               self.validation_states)[0])
+    self.compiled_key = trainer_key(plan, config, devices)
+    self._seed(config)
+    # The seed's keys and validation states are arguments of the compiled functions, not constants in them:
+    # trainers of other seeds share them (`for_seed`; a reproduce over 3 seeds compiled 9 trainers before).
+    self.epoch_fn = jax.jit(self._epoch_step)
+    self.validation_loss_fn = jax.jit(self._validation_loss)
     # The rollout's length is static (one compile per length) and not part of the trainer's cache key:
     # runs that differ in it share the compiled epoch.
-    self.validation_final_error = jax.jit(self._validation_final_error, static_argnums=1)
+    self.validation_final_error_fn = jax.jit(self._validation_final_error, static_argnums=2)
+
+  def _seed(self, config: TrainConfig) -> None:
+    self.init_key, self.epoch_key = jax.random.split(jax.random.PRNGKey(config.seed))
+    states = sample_states(jax.random.PRNGKey(config.seed + VALIDATION_SEED_OFFSET), self.regions, self.task,
+                           "G1", config.validation_size)
+    self.validation_states = jax.device_put(
+        states, self.batch_sharding if config.validation_size % self.mesh.size == 0 else self.replicated)
+
+  def for_seed(self, config: TrainConfig) -> "Trainer":
+    """This trainer's compiled functions with `config`'s seed: its parameter start, epoch keys and validation
+    states. `config` must compile as this trainer's does (`trainer_key`)."""
+    if trainer_key(self.plan, config, tuple(self.mesh.devices.flat)) != self.compiled_key:
+      raise ValueError("for_seed: that config compiles another trainer")
+    other = copy.copy(self)
+    other.config = config
+    other._seed(config)
+    return other
+
+  # -- the seed's view of the compiled functions ------------------------------------------------------
+
+  def epoch_step(self, state: TrainState, epoch):
+    """(state after one Algorithm 2 epoch, the epoch's metrics)."""
+    return self.epoch_fn(state, self.epoch_key, epoch)
+
+  def validation_loss(self, state: TrainState):
+    """−mean reward of N steps from each validation state (eq. (1) over the horizon)."""
+    return self.validation_loss_fn(state, self.validation_states)
+
+  def validation_final_error(self, state: TrainState, steps: int):
+    return self.validation_final_error_fn(state, self.validation_states, steps)
 
   # -- state ----------------------------------------------------------------------------------------
 
@@ -159,14 +188,17 @@ class Trainer:
     losses, terms = self._per_episode(self._episode_loss, params, normalizer, states)
     return jp.mean(losses), jax.tree_util.tree_map(jp.mean, terms)
 
-  def _validation_final_error(self, state: TrainState, steps: int):
+  def _validation_loss(self, state: TrainState, validation_states):
+    return self._batch_loss(state.params, state.normalizer, validation_states)[0]
+
+  def _validation_final_error(self, state: TrainState, validation_states, steps: int):
     """(mean final box distance to the goal, share under the goal threshold) of the validation states
     rolled out for `steps` control steps by the policy: Table 3's metric, forward only."""
     policy = self.policy_fn(state.params, state.normalizer)
     env = self.env.unwrapped
     # BoxStepEnv's own goal_error metric: ‖box position − goal‖ after the last step.
     error = jax.vmap(lambda x0: run_policy(env, policy, env.reset_to(x0), steps).metrics["goal_error"])(
-        self.validation_states)
+        validation_states)
     return jp.mean(error), jp.mean(error < self.task.goal_threshold)
 
   def draw_batch(self, key, state: TrainState):
@@ -189,8 +221,8 @@ class Trainer:
     states, kept, in_g2 = jax.lax.cond(is_dagger, dagger, sampled, None)
     return states, {"dagger": is_dagger, "dagger_kept": kept, "region_g2": in_g2}
 
-  def _epoch_step(self, state: TrainState, epoch):
-    key = jax.random.fold_in(self.epoch_key, epoch)
+  def _epoch_step(self, state: TrainState, epoch_key, epoch):
+    key = jax.random.fold_in(epoch_key, epoch)
     states, batch_info = self.draw_batch(key, state)
     normalizer = state.normalizer
     if self.config.normalize_observations:
@@ -303,17 +335,24 @@ def plan_fingerprint(plan: Plan) -> str:
 
 
 def compiled_settings(config: TrainConfig) -> str:
-  """What of `config` a Trainer compiles, as a key: configs equal in it share one compiled trainer."""
-  return json.dumps(config.epoch_settings(), sort_keys=True)
+  """What of `config` a Trainer compiles, as a key: configs equal in it share one compiled trainer. The seed
+  is not in it: the compiled functions take its keys and validation states as arguments."""
+  return json.dumps({k: v for k, v in config.epoch_settings().items() if k != "seed"}, sort_keys=True)
+
+
+def trainer_key(plan: Plan, config: TrainConfig, devices) -> tuple:
+  return (plan_fingerprint(plan), compiled_settings(config), bool(jax.config.jax_enable_x64), tuple(devices))
 
 
 def get_trainer(plan: Plan, config: TrainConfig) -> Trainer:
-  """A Trainer for (plan, config), reused when only run-length settings differ (saves recompiles)."""
-  key = (plan_fingerprint(plan), compiled_settings(config), bool(jax.config.jax_enable_x64),
-         tuple(jax.local_devices()))
+  """A Trainer for (plan, config), its compiled functions reused when only run-length settings or the seed
+  differ (saves recompiles)."""
+  key = trainer_key(plan, config, jax.local_devices())
   if key not in _TRAINERS:
     _TRAINERS[key] = Trainer(plan, config)
-  return _TRAINERS[key]
+  if (seeded := key + (config.seed,)) not in _TRAINERS:
+    _TRAINERS[seeded] = _TRAINERS[key].for_seed(config)
+  return _TRAINERS[seeded]
 
 
 def train(environment=None, plan: Plan | None = None, config: TrainConfig | None = None,
