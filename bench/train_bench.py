@@ -72,7 +72,7 @@ def bench_one(plan, repeats, epochs, *, batch, horizon, float64, dagger_rollouts
   times = {True: [], False: []}
   t0 = time.perf_counter()
   # Compiled ahead of time (the first epoch's time still includes it) so that its memory plan can be read.
-  # The epoch a Python int, as the trainer passes it.
+  # Lowered with a Python int for the epoch, as the trainer passes one.
   epoch_step = trainer.epoch_fn.lower(state, trainer.epoch_key, 0).compile()
   # At least `epochs` timed epochs, and more until each kind has one (which kind an epoch is, is random: a
   # short sweep of one kind lost a GPU call's figures).

@@ -120,9 +120,6 @@ def raw_input(params, mean, std):
   return {"params": {**params["params"], "hidden_0": {"kernel": kernel, "bias": layer["bias"] - mean @ kernel}}}
 
 
-_COMPILED: dict[tuple, tuple] = {}
-
-
 class Imitation:
   """The compiled pieces of a trainer's imitation start: mixed rollouts with expert labels, and the fit."""
 
@@ -134,12 +131,12 @@ class Imitation:
     self.trainer, self.config = trainer, config
     self.expert = tracking_expert(trainer.env, config.imitation_lookahead, config.imitation_press_taper)
     self.optimizer = optax.adam(LEARNING_RATE)
-    # Shared by the imitations of one compiled trainer with the same expert and rollout length, e.g. a
-    # reproduce's seeds: what the seed changes (states, keys) goes in as arguments.
-    key = (trainer.compiled_key, config.imitation_lookahead, config.imitation_press_taper, config.imitation_steps)
-    if key not in _COMPILED:
-      _COMPILED[key] = jax.jit(self._rollout), jax.jit(self._fit, static_argnums=4)
-    self.rollout, self.fit = _COMPILED[key]
+    # Shared by the imitations of one compiled trainer (all its seeds) with the same expert and rollout length:
+    # what the seed changes (states, keys) goes in as arguments.
+    key = ("imitation", config.imitation_lookahead, config.imitation_press_taper, config.imitation_steps)
+    if key not in trainer.compiled_extras:
+      trainer.compiled_extras[key] = jax.jit(self._rollout), jax.jit(self._fit, static_argnums=4)
+    self.rollout, self.fit = trainer.compiled_extras[key]
 
   def _rollout(self, params, x0, key, beta):
     """Observations (E, T, 12) and expert actions (E, T, 3) along rollouts mixing expert and policy."""

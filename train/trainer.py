@@ -104,7 +104,11 @@ class Trainer:
     self.mesh = Mesh(np.array(devices), ("batch",))
     self.batch_sharding = NamedSharding(self.mesh, PartitionSpec("batch"))
     self.replicated = NamedSharding(self.mesh, PartitionSpec())
-    self.compiled_key = trainer_key(plan, config, devices)
+    self.plan_fingerprint = plan_fingerprint(plan)
+    self.compiled_key = trainer_key(self.plan_fingerprint, config, devices)
+    # Compiled functions of other modules built on this trainer (train/imitation.py): one dict, shared by every
+    # seed's copy (`for_seed` copies shallowly), so that they too compile once for all seeds.
+    self.compiled_extras: dict[tuple, Any] = {}
     self._seed(config)
     # The seed's keys and validation states are arguments of the compiled functions, not constants in them:
     # trainers of other seeds share them (`for_seed`; a reproduce over 3 seeds compiled 9 trainers before).
@@ -124,7 +128,7 @@ class Trainer:
   def for_seed(self, config: TrainConfig) -> "Trainer":
     """This trainer's compiled functions with `config`'s seed: its parameter start, epoch keys and validation
     states. `config` must compile as this trainer's does (`trainer_key`)."""
-    if trainer_key(self.plan, config, tuple(self.mesh.devices.flat)) != self.compiled_key:
+    if trainer_key(self.plan_fingerprint, config, self.mesh.devices.flat) != self.compiled_key:
       raise ValueError("for_seed: that config compiles another trainer")
     other = copy.copy(self)
     other.config = config
@@ -323,7 +327,8 @@ def _host(metrics: dict) -> dict:
   return out
 
 
-_TRAINERS: dict[tuple, Trainer] = {}
+_TRAINERS: dict[tuple, Trainer] = {}  # by (trainer_key, seed)
+_COMPILED: dict[tuple, Trainer] = {}  # by trainer_key: the first one built; other seeds share its compiles
 
 
 def plan_fingerprint(plan: Plan) -> str:
@@ -340,19 +345,21 @@ def compiled_settings(config: TrainConfig) -> str:
   return json.dumps({k: v for k, v in config.epoch_settings().items() if k != "seed"}, sort_keys=True)
 
 
-def trainer_key(plan: Plan, config: TrainConfig, devices) -> tuple:
-  return (plan_fingerprint(plan), compiled_settings(config), bool(jax.config.jax_enable_x64), tuple(devices))
+def trainer_key(fingerprint: str, config: TrainConfig, devices) -> tuple:
+  """What a Trainer compiles for: the plan (its `plan_fingerprint`), the config's compiled settings, the
+  precision and the devices."""
+  return (fingerprint, compiled_settings(config), bool(jax.config.jax_enable_x64), tuple(devices))
 
 
 def get_trainer(plan: Plan, config: TrainConfig) -> Trainer:
   """A Trainer for (plan, config), its compiled functions reused when only run-length settings or the seed
   differ (saves recompiles)."""
-  key = trainer_key(plan, config, jax.local_devices())
-  if key not in _TRAINERS:
-    _TRAINERS[key] = Trainer(plan, config)
-  if (seeded := key + (config.seed,)) not in _TRAINERS:
-    _TRAINERS[seeded] = _TRAINERS[key].for_seed(config)
-  return _TRAINERS[seeded]
+  key = trainer_key(plan_fingerprint(plan), config, jax.local_devices())
+  if (key, config.seed) not in _TRAINERS:
+    compiled = _COMPILED.get(key)
+    _TRAINERS[key, config.seed] = Trainer(plan, config) if compiled is None else compiled.for_seed(config)
+    _COMPILED.setdefault(key, _TRAINERS[key, config.seed])
+  return _TRAINERS[key, config.seed]
 
 
 def train(environment=None, plan: Plan | None = None, config: TrainConfig | None = None,
