@@ -35,6 +35,12 @@ final error drifting up from a few mm to ~1 cm. So the column trains 100 epochs 
 (by the 15-s validation, the start included) is the start or an early epoch. The quick scale's column is
 smaller, to fit its time (issue 8: 15 min): 16 iterations of 32 episodes (in those runs the best iteration
 was the 7th to the 21st) and 25 epochs.
+
+The imitation column validates on 64 states (the quick and cpu scales' other columns on 16): the start and the
+best checkpoint are chosen by the validation's mean final error, and one box in 16 left off the goal is a
+failure rate 16 states cannot tell from none. Measured (2026-12-18, 2 CPU cores, the quick scale's column, seeds
+0-2, the best checkpoints on 64 G1 episodes each): with 16 validation states 9 of 192 boxes off the goal, mean
+0.139 m over seeds; with 64, 1 of 192, 0.0205 m. What it costs the main job: bench/RESULTS.md.
 """
 
 from __future__ import annotations
@@ -61,7 +67,7 @@ SCALES: dict[str, dict] = {
         "train": {"batch_size": 32, "horizon": 32, "epochs": 150, "validation_size": 16, "validation_every": 10,
                   "checkpoint_every": 25, "dagger_stride": 8, "validation_rollout_steps": 750},
         "imitation": {"imitation_iterations": 16, "imitation_episodes": 32, "relocation_transit_speed": 0.5,
-                      "episode_transits": True, "learning_rate": 1e-5, "epochs": 25},
+                      "episode_transits": True, "learning_rate": 1e-5, "epochs": 25, "validation_size": 64},
         "seeds": 1,
         "eval": {"episodes": 16, "horizon": 750, "seed": 0},
         "baseline": {"settle_steps": 150},
@@ -86,7 +92,7 @@ SCALES: dict[str, dict] = {
 # The quick scale run longer, its imitation column as measured in results/cpu-2026-12-16-imitation-start.
 SCALES["cpu"] = dict(copy.deepcopy(SCALES["quick"]),
                      train=dict(SCALES["quick"]["train"], epochs=3000, checkpoint_every=100),
-                     imitation=copy.deepcopy(SCALES["paper"]["imitation"]))
+                     imitation=dict(copy.deepcopy(SCALES["paper"]["imitation"]), validation_size=64))
 
 
 def get_scale(name: str, seeds: int | None = None) -> dict:
