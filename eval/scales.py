@@ -37,8 +37,8 @@ smaller, to fit its time (issue 8: 15 min): 16 iterations of 32 episodes (in tho
 was the 7th to the 21st) and 25 epochs.
 
 The imitation column validates on 64 states (the quick and cpu scales' other columns on 16): the start and the
-best checkpoint are chosen by the validation's mean final error, and one box in 16 left off the goal is a
-failure rate 16 states cannot tell from none. Measured (2026-12-18, 2 CPU cores, the quick scale's column, seeds
+best checkpoint are chosen by the validation's mean final error, and a policy that leaves one box in 16 off
+the goal leaves none of 16 validation states off in 36 % of draws (15/16 to the 16th), of 64 in 2 %. Measured (2026-12-18, 2 CPU cores, the quick scale's column, seeds
 0-2, the best checkpoints on 64 G1 episodes each): with 16 validation states 9 of 192 boxes off the goal, mean
 0.139 m over seeds; with 64, 1 of 192, 0.0205 m. What it costs the main job: bench/RESULTS.md.
 """
