@@ -38,9 +38,11 @@ was the 7th to the 21st) and 25 epochs.
 
 The imitation column validates on 64 states (the quick and cpu scales' other columns on 16): the start and the
 best checkpoint are chosen by the validation's mean final error, and a policy that leaves one box in 16 off
-the goal leaves none of 16 validation states off in 36 % of draws (15/16 to the 16th), of 64 in 2 %. Measured (2026-12-18, 2 CPU cores, the quick scale's column, seeds
-0-2, the best checkpoints on 64 G1 episodes each): with 16 validation states 9 of 192 boxes off the goal, mean
-0.139 m over seeds; with 64, 1 of 192, 0.0205 m. What it costs the main job: bench/RESULTS.md.
+the goal leaves none of 16 validation states off in 36 % of draws (15/16 to the 16th), of 64 in 2 %.
+Measured (2026-12-18, 2 CPU cores, the quick scale's column, seeds 0-2, the best checkpoints on 64 G1 episodes
+each; results/cpu-2026-12-18-imitation-validation): with 16 validation states 9 of 192 boxes off the goal, mean
+0.139 m over seeds; with 64, 1 of 192, 0.0205 m. The cost on 2 CPU cores, 4-5 s more an iteration: the time to
+the start checkpoint went from 158.6 to 266.7 s; the main job took 13.4 min (bench/RESULTS.md).
 """
 
 from __future__ import annotations
@@ -89,7 +91,8 @@ SCALES: dict[str, dict] = {
     },
 }
 
-# The quick scale run longer, its imitation column as measured in results/cpu-2026-12-16-imitation-start.
+# The quick scale run longer, its imitation column as measured in results/cpu-2026-12-16-imitation-start (24
+# iterations of 64 episodes; validated there on 32 states, here on 64 as the quick scale's).
 SCALES["cpu"] = dict(copy.deepcopy(SCALES["quick"]),
                      train=dict(SCALES["quick"]["train"], epochs=3000, checkpoint_every=100),
                      imitation=dict(copy.deepcopy(SCALES["paper"]["imitation"]), validation_size=64))
