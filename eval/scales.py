@@ -41,8 +41,9 @@ best checkpoint are chosen by the validation's mean final error, and a policy th
 the goal leaves none of 16 validation states off in 36 % of draws (15/16 to the 16th), of 64 in 2 %.
 Measured (2026-12-18, 2 CPU cores, the quick scale's column, seeds 0-2, the best checkpoints on 64 G1 episodes
 each; results/cpu-2026-12-18-imitation-validation): with 16 validation states 9 of 192 boxes off the goal, mean
-0.139 m over seeds; with 64, 1 of 192, 0.0205 m. The cost on 2 CPU cores, 4-5 s more an iteration: the time to
-the start checkpoint went from 158.6 to 266.7 s; the main job took 13.4 min (bench/RESULTS.md).
+0.139 m over seeds; with 64, 1 of 192, 0.0205 m. The cost on 2 CPU cores (runs a day apart, not side by side):
+6.1 s more an iteration alone (the time to the start checkpoint 158.6 → 266.7 s), 30 s over the main job's 16
+iterations, which took 13.4 min in all (bench/RESULTS.md).
 """
 
 from __future__ import annotations

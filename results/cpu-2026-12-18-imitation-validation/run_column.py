@@ -1,17 +1,23 @@
-"""Experiment: the quick scale's imitation column over 3 seeds with a larger validation set (model selection)."""
-import sys, time
+"""The quick scale's fifth column (guided from the imitation start) over seeds 0-2 with another validation set
+size, trained as `boxstep reproduce` trains it: the same configs (eval.reproduce.run_configs), one compiled
+trainer for the three seeds (eval.train_runs.train_group).
+
+  JAX_ENABLE_X64=1 python run_column.py VALIDATION_SIZE PLAN OUT_DIR
+"""
+import sys
+import time
 from pathlib import Path
+
 from boxstep_brax.plan import load_plan
+from eval.reproduce import run_configs
 from eval.scales import get_scale
 from eval.train_runs import train_group
-from train.config import TrainConfig
-vsize = int(sys.argv[1]); out = Path(sys.argv[2])
-scale = get_scale("quick")
-plan = load_plan(Path("/tmp/quick3b/plan.npz"))
-group = []
-for seed in range(3):
-  cfg = TrainConfig.create(**{**scale["train"], **scale["imitation"], "validation_size": vsize}, mode="guided", seed=seed)
-  group.append(("guided_imitation", cfg, out / f"guided_imitation_s{seed}"))
-t = time.time()
-train_group(plan, group, no_progress=True)
-print("train wall", time.time() - t, flush=True)
+
+validation_size, plan_path, out = int(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3])
+scale = get_scale("quick", seeds=3)
+scale["imitation"]["validation_size"] = validation_size
+group = [(kind, config, out / f"{kind}_s{seed}") for (kind, seed), config in run_configs(scale).items()
+         if kind == "guided_imitation"]
+start = time.perf_counter()
+train_group(load_plan(plan_path), group, no_progress=True)
+print(f"train wall {time.perf_counter() - start:.1f} s", flush=True)
