@@ -175,6 +175,24 @@ def table3_markdown(table: dict, scale: dict, hardware: str) -> str:
   return "\n".join(lines) + "\n"
 
 
+def apply_sets(scale: dict, sets: list[str]) -> dict:
+  """The scale with `--set key=value` overrides applied to every run, the imitation column's included.
+
+  An explicit --set wins over the imitation column's own preset (a user's `--set epochs=10` shortens every run),
+  so each set key leaves `imitation` and its value lands in `train`. Raises BoxstepError on a bad key or value,
+  or on mode or seed, which reproduce sets itself.
+  """
+  from train.config import TrainConfig
+  set_keys = {item.partition("=")[0] for item in sets}
+  if set_keys & {"mode", "seed"}:
+    raise BoxstepError(f"--set {', '.join(sorted(set_keys & {'mode', 'seed'}))}: reproduce trains both modes over "
+                       "--seeds; mode and seed are not settable")
+  train = TrainConfig.create(overrides=sets, **scale["train"]).model_dump(include=set(scale["train"]) | set_keys)
+  imitation = {k: v for k, v in scale["imitation"].items() if k not in set_keys}
+  TrainConfig.create(**{**train, **imitation}, mode="guided")  # the imitation column's settings must hold too
+  return {**scale, "train": train, "imitation": imitation}
+
+
 def run_configs(scale: dict) -> dict:
   """{(kind, seed): TrainConfig} of a scale's runs (the imitation column: its `imitation` overrides on top)."""
   from train.config import TrainConfig
@@ -203,15 +221,8 @@ def _command(args) -> str:
 
 def run(args) -> int:
   scale = get_scale(args.scale, args.seeds)
-  set_keys = {item.partition("=")[0] for item in args.set}
-  if set_keys & {"mode", "seed"}:
-    raise BoxstepError(f"--set {', '.join(sorted(set_keys & {'mode', 'seed'}))}: reproduce trains both modes over "
-                       "--seeds; mode and seed are not settable")
-  from train.config import TrainConfig
   # Validated before anything is written; the effective settings replace the preset's in the record.
-  scale["train"] = TrainConfig.create(overrides=args.set, **scale["train"]).model_dump(
-      include=set(scale["train"]) | set_keys)
-  TrainConfig.create(**{**scale["train"], **scale["imitation"]}, mode="guided")  # the imitation column's too
+  scale = apply_sets(scale, args.set)
   from boxstep_brax.task import load_task_file
   from planners.rrt import check_task_plannable
   task = load_task_file(args.task)
@@ -276,7 +287,8 @@ def run(args) -> int:
   stages.start("train", f"training {len(configs)} runs ({scale['seeds']} seed(s) × guided, unguided, guided "
                f"from the imitation start), "
                f"|B|={scale['train']['batch_size']}, N={scale['train']['horizon']}, "
-               f"{scale['train']['epochs']} epochs each")
+               f"{scale['train']['epochs']} epochs each (from the imitation start: "
+               f"{configs['guided_imitation', 0].epochs})")
   run_dirs = {key: out / "runs" / f"{key[0]}_s{key[1]}" for key in configs}
   groups = [[(key[0], configs[key], run_dirs[key]) for key in group] for group in training_groups(configs)]
   print(f"      {len(groups)} compiled trainer(s), {min(jobs, len(groups))} process(es) at once", flush=True)

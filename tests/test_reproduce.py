@@ -187,6 +187,18 @@ def test_scales_are_data_with_train_and_eval_settings():
   assert get_scale("paper", seeds=5)["seeds"] == 5 and SCALES["paper"]["seeds"] == 3
 
 
+def test_a_set_reaches_every_run_the_imitation_columns_preset_included():
+  from eval.reproduce import apply_sets, run_configs
+  quick = get_scale("quick")
+  assert quick["imitation"]["validation_size"] != 16 and quick["imitation"]["epochs"] != 10
+  configs = run_configs(apply_sets(quick, ["validation_size=16", "epochs=10"]))
+  assert {(c.validation_size, c.epochs) for c in configs.values()} == {(16, 10)}
+  # Keys the user leaves alone keep the imitation preset, and the scale itself is not changed.
+  assert configs["guided_imitation", 0].learning_rate == quick["imitation"]["learning_rate"] != \
+      configs["guided", 0].learning_rate
+  assert get_scale("quick") == quick
+
+
 def test_table3_of_the_papers_four_columns_alone():
   """A results dict without the imitation-start column (as notebook 03 builds one) gives the paper's four."""
   from eval.reproduce import table3, table3_markdown
