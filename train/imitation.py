@@ -28,6 +28,7 @@ the start checkpoint's metric: an epoch becomes the best only if it beats it.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from typing import Callable
@@ -120,6 +121,51 @@ def raw_input(params, mean, std):
   return {"params": {**params["params"], "hidden_0": {"kernel": kernel, "bias": layer["bias"] - mean @ kernel}}}
 
 
+def mixed_rollout(env: PlanRewardWrapper, expert: Callable, steps: int) -> Callable:
+  """rollout(params, x0 (E, 12), key, beta) -> observations (E, steps, 12) and expert actions (E, steps, 3) along
+  rollouts that act with the expert with probability beta at each step and with the policy otherwise."""
+
+  def rollout(params, x0, key, beta):
+    policy = networks.make_policy(params)
+
+    def one(x, k):
+      def body(state, kt):
+        a_expert = expert(state)
+        use_expert = jax.random.uniform(kt) < beta
+        action = jp.where(use_expert, a_expert, policy(state.obs))
+        return env.step(state, action), (state.obs, a_expert)
+
+      return jax.lax.scan(body, env.reset_to(x), jax.random.split(k, steps))[1]
+
+    return jax.vmap(one)(x0, jax.random.split(key, x0.shape[0]))
+
+  return rollout
+
+
+def fit(optimizer, params, opt_state, obs, actions, steps: int, key, count, mean, std):
+  """`steps` optimizer steps on minibatches drawn from the first `count` rows of (obs, actions). The fit sees
+  the states standardised by (mean, std) (positions span metres, angular rates tens of rad/s: raw, Adam's
+  one step size fits neither); `params` act on raw states, so they are mapped there and back."""
+  # In the parameters' precision (float32, as Flax makes them) whatever the simulator's.
+  dtype = jax.tree_util.tree_leaves(params)[0].dtype
+  mean, std = mean.astype(dtype), std.astype(dtype)
+
+  def loss(p, o, a):
+    o, a = o.astype(dtype), a.astype(dtype)
+    return jp.mean(jp.sum((networks.apply_policy(p, (o - mean) / std) - a) ** 2, axis=-1))
+
+  def body(carry, k):
+    p, s = carry
+    idx = jax.random.randint(k, (MINIBATCH,), 0, count)
+    value, grads = jax.value_and_grad(loss)(p, obs[idx], actions[idx])
+    updates, s = optimizer.update(grads, s, p)
+    return (optax.apply_updates(p, updates), s), value
+
+  start = standardised_input(params, mean, std)
+  (params, opt_state), values = jax.lax.scan(body, (start, opt_state), jax.random.split(key, steps))
+  return raw_input(params, mean, std), opt_state, jp.mean(values[-100:])
+
+
 class Imitation:
   """The compiled pieces of a trainer's imitation start: mixed rollouts with expert labels, and the fit."""
 
@@ -129,54 +175,17 @@ class Imitation:
     if not config.imitation_iterations:
       raise BoxstepError("imitation: imitation_iterations is 0")
     self.trainer, self.config = trainer, config
-    self.expert = tracking_expert(trainer.env, config.imitation_lookahead, config.imitation_press_taper)
     self.optimizer = optax.adam(LEARNING_RATE)
     # Shared by the imitations of one compiled trainer (all its seeds) with the same expert and rollout length:
-    # what the seed changes (states, keys) goes in as arguments.
-    key = ("imitation", config.imitation_lookahead, config.imitation_press_taper, config.imitation_steps)
+    # what the seed changes (states, keys) goes in as arguments. The compiled functions are built from the key's
+    # settings alone, so a run can't reuse one compiled for another run's different setting.
+    lookahead, taper, steps = config.imitation_lookahead, config.imitation_press_taper, config.imitation_steps
+    key = ("imitation", lookahead, taper, steps)
     if key not in trainer.compiled_extras:
-      trainer.compiled_extras[key] = jax.jit(self._rollout), jax.jit(self._fit, static_argnums=4)
+      expert = tracking_expert(trainer.env, lookahead, taper)
+      trainer.compiled_extras[key] = (jax.jit(mixed_rollout(trainer.env, expert, steps)),
+                                      jax.jit(functools.partial(fit, optax.adam(LEARNING_RATE)), static_argnums=4))
     self.rollout, self.fit = trainer.compiled_extras[key]
-
-  def _rollout(self, params, x0, key, beta):
-    """Observations (E, T, 12) and expert actions (E, T, 3) along rollouts mixing expert and policy."""
-    policy = networks.make_policy(params)
-    env, expert = self.trainer.env, self.expert
-
-    def one(x, k):
-      def body(state, kt):
-        a_expert = expert(state)
-        use_expert = jax.random.uniform(kt) < beta
-        action = jp.where(use_expert, a_expert, policy(state.obs))
-        return env.step(state, action), (state.obs, a_expert)
-
-      keys = jax.random.split(k, self.config.imitation_steps)
-      return jax.lax.scan(body, env.reset_to(x), keys)[1]
-
-    return jax.vmap(one)(x0, jax.random.split(key, x0.shape[0]))
-
-  def _fit(self, params, opt_state, obs, actions, steps: int, key, count, mean, std):
-    """`steps` Adam steps on minibatches drawn from the first `count` rows of (obs, actions). The fit sees
-    the states standardised by (mean, std) (positions span metres, angular rates tens of rad/s: raw, Adam's
-    one step size fits neither); `params` act on raw states, so they are mapped there and back."""
-    # In the parameters' precision (float32, as Flax makes them) whatever the simulator's.
-    dtype = jax.tree_util.tree_leaves(params)[0].dtype
-    mean, std = mean.astype(dtype), std.astype(dtype)
-
-    def loss(p, o, a):
-      o, a = o.astype(dtype), a.astype(dtype)
-      return jp.mean(jp.sum((networks.apply_policy(p, (o - mean) / std) - a) ** 2, axis=-1))
-
-    def body(carry, k):
-      p, s = carry
-      idx = jax.random.randint(k, (MINIBATCH,), 0, count)
-      value, grads = jax.value_and_grad(loss)(p, obs[idx], actions[idx])
-      updates, s = self.optimizer.update(grads, s, p)
-      return (optax.apply_updates(p, updates), s), value
-
-    start = standardised_input(params, mean, std)
-    (params, opt_state), values = jax.lax.scan(body, (start, opt_state), jax.random.split(key, steps))
-    return raw_input(params, mean, std), opt_state, jp.mean(values[-100:])
 
   def initial_states(self, key):
     t = self.trainer
