@@ -58,8 +58,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                  "(default: the built-in task; `boxstep info --json` prints it)")
   p.add_argument("--out", required=True, help="results directory to create (must not exist or be empty)")
   p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                 help="override a training config key of the scale, for both modes (repeatable), e.g. "
-                      "--set time_budget_s=300")
+                 help="override a training config key of the scale for every run, the imitation column's own "
+                      "settings included (repeatable), e.g. --set time_budget_s=300")
   p.add_argument("--no-progress", action="store_true", help="no progress bars (a line every 25 epochs)")
   p.add_argument("--jobs", type=_positive_int, metavar="J",
                  help="training runs at once, each group of runs that share a compiled trainer in its own process "
