@@ -9,8 +9,8 @@ from boxstep_brax.errors import BoxstepError
 from boxstep_brax.geometry import rotation
 from train import networks
 from train.config import TrainConfig
-from train.imitation import (IMITATION_LOG, Imitation, expert_rollout, pressed, raw_input, standardised_input,
-                             tracking_expert)
+from train.imitation import (IMITATION_LOG, OPTIMIZER, Imitation, expert_rollout, pressed, raw_input,
+                             standardised_input, tracking_expert)
 
 GUIDED_TRANSITS = ["relocation_transit_speed=0.5", "episode_transits=true"]
 
@@ -101,7 +101,7 @@ def test_the_fit_learns_the_labels_it_is_given(trainer):
     params = trainer.init_state().params
     mean, std = jp.mean(obs, 0), jp.std(obs, 0)
     error = lambda p: float(jp.mean(jp.sum((networks.apply_policy(p, obs) - actions) ** 2, -1)))  # noqa: E731
-    fitted, _, _ = im.fit(params, im.optimizer.init(params), obs, actions, 300, jax.random.PRNGKey(1), 4096, mean,
+    fitted, _, _ = im.fit(params, OPTIMIZER.init(params), obs, actions, 300, jax.random.PRNGKey(1), 4096, mean,
                           std)
     assert error(fitted) < 0.2 * error(params)
 

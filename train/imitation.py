@@ -53,6 +53,7 @@ KEEP_EVERY = 2          # every 2nd visited state goes into the data set (neighb
 BETA_DECAY = 0.5
 MINIBATCH = 1024
 LEARNING_RATE = 1e-3
+OPTIMIZER = optax.adam(LEARNING_RATE)  # the fit's; a pure transformation, so one serves every run
 
 
 def pressed(target, depth: float):
@@ -175,7 +176,6 @@ class Imitation:
     if not config.imitation_iterations:
       raise BoxstepError("imitation: imitation_iterations is 0")
     self.trainer, self.config = trainer, config
-    self.optimizer = optax.adam(LEARNING_RATE)
     # Shared by the imitations of one compiled trainer (all its seeds) with the same expert and rollout length:
     # what the seed changes (states, keys) goes in as arguments. The compiled functions are built from the key's
     # settings alone, so a run can't reuse one compiled for another run's different setting.
@@ -184,7 +184,7 @@ class Imitation:
     if key not in trainer.compiled_extras:
       expert = tracking_expert(trainer.env, lookahead, taper)
       trainer.compiled_extras[key] = (jax.jit(mixed_rollout(trainer.env, expert, steps)),
-                                      jax.jit(functools.partial(fit, optax.adam(LEARNING_RATE)), static_argnums=4))
+                                      jax.jit(functools.partial(fit, OPTIMIZER), static_argnums=4))
     self.rollout, self.fit = trainer.compiled_extras[key]
 
   def initial_states(self, key):
@@ -223,7 +223,7 @@ class Imitation:
       count += int(o.shape[0])
       if i == 0:  # the expert's own states fix the standardisation (and so Adam's frame) for the whole run
         mean, std = jp.mean(o, axis=0), jp.maximum(jp.std(o, axis=0), 1e-3)
-        opt_state = self.optimizer.init(standardised_input(params, mean, std))
+        opt_state = OPTIMIZER.init(standardised_input(params, mean, std))
       params, opt_state, fit_loss = self.fit(params, opt_state, obs, actions, c.imitation_fit_steps, k_fit,
                                              count, mean, std)
       error, success = self.validate(state, params)
