@@ -57,6 +57,11 @@ def test_config_refuses_an_imitation_it_cannot_do(overrides, message):
     TrainConfig.create(overrides=["imitation_iterations=2"] + overrides)
 
 
+def test_a_stop_error_without_an_imitation_is_refused():
+  with pytest.raises(BoxstepError, match="imitation_stop_error needs imitation_iterations > 0"):
+    TrainConfig.create(overrides=["imitation_stop_error=0.03"])
+
+
 def test_imitation_and_init_from_are_refused_together(plan, tmp_path):
   from train.trainer import train
   config = TrainConfig.create(overrides=["imitation_iterations=1", "validation_rollout_steps=20"] + GUIDED_TRANSITS)
@@ -142,3 +147,18 @@ def test_imitation_start_logs_its_iterations_and_moves_the_parameters(trainer, t
   RunDirectory(tmp_path / "plain", trainer.config, trainer.plan)
   with pytest.raises(BoxstepError, match="no start checkpoint"):
     load_policy(tmp_path / "plain", "start")
+
+
+def test_imitation_stops_at_the_first_iteration_at_or_under_its_stop_error(trainer):
+  """With imitation_stop_error above any validation error, the first iteration is the start and the second is
+  not run; without it (the fixture's config) both run (test_imitation_start_logs_its_iterations...)."""
+  config = TrainConfig.create(overrides=[f"{k}={v}" for k, v in trainer.config.model_dump().items()
+                                         if k in ("imitation_iterations", "imitation_episodes", "imitation_steps",
+                                                  "imitation_fit_steps", "validation_size",
+                                                  "validation_rollout_steps", "batch_size", "horizon")]
+                              + GUIDED_TRANSITS + ["imitation_stop_error=1e6"])
+  with jax.enable_x64(True):
+    params, error, history = Imitation(trainer, config).run(trainer.init_state(), jax.random.PRNGKey(0))
+  assert [r["iteration"] for r in history] == [0]
+  assert error == history[0]["validation_final_error"] <= 1e6
+  assert jax.tree_util.tree_structure(params) == jax.tree_util.tree_structure(trainer.init_state().params)

@@ -87,10 +87,15 @@ def run(args) -> int:
     bar.write(f"imitation {row['iteration'] + 1}/{config.imitation_iterations}: fit loss {row['fit_loss']:.3g}, "
               f"validation final error {row['validation_final_error']:.3g} m "
               f"({row['validation_success']:.0%} under the goal threshold), {row['seconds']:.0f} s")
+    stop = config.imitation_stop_error
+    if stop is not None and row["validation_final_error"] <= stop:
+      bar.write(f"imitation stops: validation final error at or under imitation_stop_error ({stop:g} m)")
 
   if config.imitation_iterations and not args.resume:
+    until = ("" if config.imitation_stop_error is None else
+             f", fewer if one validates at or under {config.imitation_stop_error:g} m (imitation_stop_error)")
     print(f"starting from {config.imitation_iterations} DAgger iterations of imitating the plan-tracking PD "
-          "controller (imitation_iterations; train/imitation.py)", flush=True)
+          f"controller (imitation_iterations; train/imitation.py){until}", flush=True)
   try:
     _, _, metrics = train(plan=plan, config=config, progress_fn=progress, checkpoint_dir=out,
                           resume=args.resume, init_from=args.init_from, init_checkpoint=args.init_checkpoint,

@@ -32,7 +32,8 @@ GUIDED_ONLY_FIELDS = frozenset({"guided_w_og", "relocation_transit_speed", "epis
 # Settings of the imitation start (train/imitation.py): they decide the parameters epoch 0 starts from, not what
 # an epoch computes, so trainers that differ only in them share compiled functions; `--resume` refuses a change.
 IMITATION_FIELDS = frozenset({"imitation_iterations", "imitation_episodes", "imitation_steps",
-                              "imitation_lookahead", "imitation_press_taper", "imitation_fit_steps"})
+                              "imitation_lookahead", "imitation_press_taper", "imitation_fit_steps",
+                              "imitation_stop_error"})
 
 
 # Settings added after runs had been saved, and what those runs did (they tracked the plan's relocations as
@@ -43,7 +44,8 @@ SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0, "episode_
                                       "episode_grad_clip": 0.0, "remat_steps": False,
                                       "transit_finger_weight": 1.0, "g2_overhang": False,
                                       "goal_band": 0.0, "g_past_goal": 0.0,
-                                      "past_goal_hold": False, "imitation_iterations": 0}
+                                      "past_goal_hold": False, "imitation_iterations": 0,
+                                      "imitation_stop_error": None}
 
 
 class TrainConfig(pydantic.BaseModel):
@@ -161,6 +163,14 @@ class TrainConfig(pydantic.BaseModel):
   imitation_lookahead: int = pydantic.Field(8, ge=0)
   imitation_press_taper: int = pydantic.Field(150, ge=0)
   imitation_fit_steps: int = pydantic.Field(2000, ge=1)
+  # A validation final error (m) at or under which the imitation stops: the first iteration that reaches it is the
+  # start, and the iterations left are not run. None: all `imitation_iterations` run and the best-validated one is
+  # the start. Why: the start is what a run waits for before its first epoch (time-to-solve, issue 8), and
+  # iterations after one that already brings the validation boxes to the goal cost time for a start that is at
+  # best a few millimetres better. Measured (CPU, the quick scale's fifth column, seed 0, back to back;
+  # results/cpu-2026-12-18-imitation-stop): at 0.0305, 9 of 16 iterations ran and the start checkpoint came after
+  # 193.8 s against 299.3 s, evaluating at 0.0059 m against 0.0072 m.
+  imitation_stop_error: float | None = pydantic.Field(None, gt=0.0, allow_inf_nan=False)
   # Physics. float64 by default: in float32, MJX's gradients through a box landing on the floor with a
   # sideways velocity (as Algorithm 1's lifted samples do) come out NaN; in float64 they are finite.
   solver_iterations: int = pydantic.Field(6, ge=1)
@@ -267,6 +277,9 @@ class TrainConfig(pydantic.BaseModel):
       if not self.validation_rollout_steps:
         raise ValueError("imitation_iterations needs validation_rollout_steps > 0 (the start is the iteration "
                          "whose validation rollouts end nearest the goal; 750 is the evaluation's 15 s)")
+    elif self.imitation_stop_error is not None:
+      raise ValueError("imitation_stop_error needs imitation_iterations > 0 (it stops the imitation start's "
+                       "iterations)")
     return self
 
   @classmethod

@@ -23,7 +23,8 @@ the policy otherwise (DAgger's mixture; i = 0 is the expert alone), labels every
 with the expert's action, adds them to the data set, and fits the policy to all of it by Adam on the squared action
 error (actions in the env's [-1, 1] units). The iteration whose policy does best on the run's own validation
 (its states' final error after `validation_rollout_steps`, the run's best_metric) is the start, and that error is
-the start checkpoint's metric: an epoch becomes the best only if it beats it.
+the start checkpoint's metric: an epoch becomes the best only if it beats it. With `imitation_stop_error` set,
+the iterations stop at the first one whose validation error is at or under it, and that one is the start.
 """
 
 from __future__ import annotations
@@ -235,4 +236,6 @@ class Imitation:
         best = (error, params)
       if progress is not None:
         progress(row)
+      if c.imitation_stop_error is not None and error <= c.imitation_stop_error:
+        break
     return best[1], best[0], history
