@@ -70,12 +70,15 @@ def test_imitation_and_init_from_are_refused_together(plan, tmp_path):
   assert not any(tmp_path.iterdir())
 
 
+TINY = GUIDED_TRANSITS + ["imitation_iterations=2", "imitation_episodes=4", "imitation_steps=40",
+                          "imitation_fit_steps=300", "validation_size=2", "validation_rollout_steps=20",
+                          "batch_size=4", "horizon=4"]
+
+
 @pytest.fixture(scope="module")
 def trainer(plan):
   from train.trainer import Trainer
-  config = TrainConfig.create(overrides=GUIDED_TRANSITS + [
-      "imitation_iterations=2", "imitation_episodes=4", "imitation_steps=40", "imitation_fit_steps=300",
-      "validation_size=2", "validation_rollout_steps=20", "batch_size=4", "horizon=4"])
+  config = TrainConfig.create(overrides=TINY)
   with jax.enable_x64(config.float64):
     yield Trainer(plan, config)
 
@@ -152,11 +155,7 @@ def test_imitation_start_logs_its_iterations_and_moves_the_parameters(trainer, t
 def test_imitation_stops_at_the_first_iteration_at_or_under_its_stop_error(trainer):
   """With imitation_stop_error above any validation error, the first iteration is the start and the second is
   not run; without it (the fixture's config) both run (test_imitation_start_logs_its_iterations...)."""
-  config = TrainConfig.create(overrides=[f"{k}={v}" for k, v in trainer.config.model_dump().items()
-                                         if k in ("imitation_iterations", "imitation_episodes", "imitation_steps",
-                                                  "imitation_fit_steps", "validation_size",
-                                                  "validation_rollout_steps", "batch_size", "horizon")]
-                              + GUIDED_TRANSITS + ["imitation_stop_error=1e6"])
+  config = TrainConfig.create(overrides=TINY + ["imitation_stop_error=1e6"])
   with jax.enable_x64(True):
     params, error, history = Imitation(trainer, config).run(trainer.init_state(), jax.random.PRNGKey(0))
   assert [r["iteration"] for r in history] == [0]

@@ -83,13 +83,15 @@ def run(args) -> int:
       print(f"epoch {epoch}: " + ", ".join(f"{k} {v}" for k, v in shown.items()), flush=True)
   progress.last_val = None
 
+  from train.imitation import reaches_stop
+
   def imitation(row):
     bar.write(f"imitation {row['iteration'] + 1}/{config.imitation_iterations}: fit loss {row['fit_loss']:.3g}, "
               f"validation final error {row['validation_final_error']:.3g} m "
               f"({row['validation_success']:.0%} under the goal threshold), {row['seconds']:.0f} s")
-    stop = config.imitation_stop_error
-    if stop is not None and row["validation_final_error"] <= stop:
-      bar.write(f"imitation stops: validation final error at or under imitation_stop_error ({stop:g} m)")
+    if reaches_stop(config, row["validation_final_error"]):
+      bar.write(f"imitation stops: validation final error at or under imitation_stop_error "
+                f"({config.imitation_stop_error:g} m)")
 
   if config.imitation_iterations and not args.resume:
     until = ("" if config.imitation_stop_error is None else

@@ -168,6 +168,11 @@ def fit(optimizer, params, opt_state, obs, actions, steps: int, key, count, mean
   return raw_input(params, mean, std), opt_state, jp.mean(values[-100:])
 
 
+def reaches_stop(config, error: float) -> bool:
+  """Whether a validation error ends the imitation (`imitation_stop_error`; never when it is unset)."""
+  return config.imitation_stop_error is not None and error <= config.imitation_stop_error
+
+
 class Imitation:
   """The compiled pieces of a trainer's imitation start: mixed rollouts with expert labels, and the fit."""
 
@@ -236,6 +241,6 @@ class Imitation:
         best = (error, params)
       if progress is not None:
         progress(row)
-      if c.imitation_stop_error is not None and error <= c.imitation_stop_error:
+      if reaches_stop(c, error):
         break
     return best[1], best[0], history
