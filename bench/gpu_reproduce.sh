@@ -1,7 +1,6 @@
 #!/usr/bin/env bash
 # The paper-scale reproduction on a GPU host of the workplace's device tool (JAX+CUDA there, no brax/mujoco).
-# Here, first: ../shared/tools/device-wheels.sh pydantic==2.14.4 pydantic-core==2.50.5 annotated-types==0.8.0 \
-#   typing-inspection==0.4.5 qpsolvers==4.13.0 clarabel==0.11.1
+# Here, first: bash bench/device_wheels.sh (mujoco and our extra dependencies at the venv's versions)
 # Then one device call, carrying .whl:  bash bench/gpu_reproduce.sh [TIME_BUDGET_S_PER_MODE] [TIMEOUT_S]
 # Outputs land in $OUT (table, figures, log). One epoch with its compilation took ~110 s per trainer on an
 # H100 (2026-12-15: 227 s for both modes, results/gpu-h100-2026-12-15/reproduce.log),

@@ -2,8 +2,7 @@
 # One device call of a longer GPU experiment: train one mode (continuing a run carried from the last call, if
 # there is one), evaluate its best and latest checkpoints, and pack what the next call needs.
 #
-# Here, first: ../shared/tools/device-wheels.sh pydantic==2.14.4 pydantic-core==2.50.5 annotated-types==0.8.0 \
-#   typing-inspection==0.4.5 qpsolvers==4.13.0 clarabel==0.11.1
+# Here, first: bash bench/device_wheels.sh (mujoco and our extra dependencies at the venv's versions)
 # Then a device call carrying .whl and .gpu_carry (made by unpacking the last call's files, see below):
 #   [TRAIN_TIMEOUT_S=480] [PLAN_SEED=S | PLAN=FILE [TASK=FILE]] [INIT_FROM=RUN] [ENV_BENCH_S=SECONDS] \
 #   [CHECKPOINTS='start best latest'] \
