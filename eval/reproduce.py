@@ -171,7 +171,8 @@ def table3_markdown(table: dict, scale: dict, hardware: str) -> str:
   ]
   if scale["name"] == "test":
     lines.append("Scale `test` is a smoke test of the pipeline (4 epochs, 1 Newton iteration): its numbers "
-                 "say nothing about the method.")
+                 "say nothing about the method. One Newton iteration is not enough for this contact: the tracked "
+                 "box is thrown when it meets the riser, metres from the goal (eval/scales.py).")
   return "\n".join(lines) + "\n"
 
 
