@@ -444,7 +444,10 @@ def test_two_host_devices_give_the_first_epoch_loss_of_one(tiny_run, plan, tmp_p
       _, m = tr.epoch_step(tr.init_state(), 0)
       print(json.dumps({"n": jax.device_count(), "loss": float(m["loss"])}))
   """)
-  env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+  # Appended: the process compiles with the same XLA flags as this one (tests/conftest.py), or its loss differs in
+  # the last bits.
+  flags = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2"
+  env = dict(os.environ, XLA_FLAGS=flags.strip())
   out = subprocess.run([sys.executable, "-c", script, json.dumps(TINY)], capture_output=True, text=True, env=env,
                        timeout=900, cwd=os.path.dirname(os.path.dirname(__file__)))
   assert out.returncode == 0, out.stderr[-2000:]
