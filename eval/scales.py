@@ -9,9 +9,10 @@ evaluation settings. Seeds default to `seeds`; `--seeds K` replaces it.
          nothing about the method. Its tracking baselines end ~20 m from the goal: tracked at K = 1 (float64, 10
          settle steps, the plan of seed 0), the box is thrown backwards 145 control steps in, as it meets the
          riser (up to 11.7 m/s; it ends at x = −18.0 m), where at K = 6 it never passes 0.93 m/s and ends 0.035 m
-         from the goal (2026-12-18, `run_baselines(plan, solver_iterations=K, settle_steps=10)`). Its guided column has the imitation column's transits, so that the two share
-         one compiled trainer (the imitation settings and the validation rollout's length are not compiled
-         into an epoch); the unguided column ignores them. 6.2 min on 2 idle cores (2026-12-17, `time boxstep reproduce
+         from the goal (2026-12-18, `run_baselines(plan, solver_iterations=K, settle_steps=10)`).
+         Its guided column has the imitation column's transits, so that the two share one compiled trainer (the
+         imitation settings and the validation rollout's length are not compiled into an epoch); the unguided
+         column ignores them. 6.2 min on 2 idle cores (2026-12-17, `time boxstep reproduce
          --scale test`; 7.6 min with a third trainer for the imitation column); its two trainers log their first
          epoch 95 and 112 s into their runs (metrics.jsonl wall_time), most of it the epoch compile.
 - quick: CPU-sized: small batches, 150 epochs; a first look at the gap, not a trained policy. Measured on 2
