@@ -7,11 +7,13 @@ import tempfile
 os.environ.setdefault("MPLBACKEND", "Agg")
 # XLA's CPU backend at optimisation level 0 (LLVM's codegen), in this process and in every process a test starts
 # (they inherit os.environ; set before JAX starts its backend). Compiling is most of the suite's time and the tests'
-# programs run for seconds, so the codegen's optimisation buys little here: .ci/run's pytest on 2 cores took 27 min
-# 40 s at 309ea8e and 19 min 48 s at 4918e2a, which sets the flag (49.2 and 36.4 min of CPU with the install; the
-# same 285 tests, 2026-12-18). The HLO is the same; results move in the last bits (a first-epoch loss: 2.32113603
-# against 2.32113608 without the flag), so a test that compares two processes runs both with it. The project's
-# own commands compile at XLA's default level: their programs run for minutes (bench/RESULTS.md).
+# programs run for seconds. Measured back to back (2026-12-18, bench/RESULTS.md): a K = 6 gradient's trace and
+# compile take 5 % less (its XLA compile alone 22 %), an epoch's compile 14 % less, and the epoch runs 3.5x slower.
+# .ci/run's pytest on 2 cores: 27 min 40 s at 309ea8e, then 19 min 48 s and 25 min 17 s with the flag (the same
+# tests, runs an hour apart: this machine's speed varies more than the flag saves). The HLO is the same; results
+# move in the last bits (a first-epoch loss: 2.32113603 against 2.32113608 without the flag), so a test that
+# compares two processes runs both with it. The project's own commands compile at XLA's default level: their
+# programs run for minutes.
 if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
   os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
 sys.path.insert(0, os.path.dirname(__file__))  # tests/plans.py, the synthetic plans
