@@ -6,8 +6,9 @@ evaluation settings. Seeds default to `seeds`; `--seeds K` replaces it.
 - test:  a smoke test of the whole pipeline for CI.
          One Newton iteration per simulator step instead of 6: it compiles faster, and the physics of sliding
          contact is off at K = 1 (see README, "Physics that is right and differentiable") — its numbers say
-         nothing about the method. Its tracking baselines end ~20 m from the goal: tracked at K = 1 (float64, 10
-         settle steps, the plan of seed 0), the box is thrown backwards 145 control steps in, as it meets the
+         nothing about the method. Its tracking baselines end ~20 m from the goal (20.48 m in the table3.md of a
+         `boxstep reproduce --scale test`, 2026-12-18): tracked at K = 1 (float64, 10 settle steps,
+         plans/box_step.npz), the box is thrown backwards 145 control steps in, as it meets the
          riser (up to 11.7 m/s; it ends at x = −18.0 m), where at K = 6 it never passes 0.93 m/s and ends 0.035 m
          from the goal (2026-12-18, `run_baselines(plan, solver_iterations=K, settle_steps=10)`).
          Its guided column has the imitation column's transits, so that the two share one compiled trainer (the
