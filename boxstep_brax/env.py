@@ -10,6 +10,8 @@ the box's position error to the goal.
 
 from __future__ import annotations
 
+import warnings
+
 import jax
 import jax.numpy as jp
 from brax.base import Motion, Transform
@@ -66,7 +68,11 @@ class BoxStepEnv(PipelineEnv):
     self.task = task
     self.solver_iterations = solver_iterations
     self.float64 = x64
-    sys = mjcf.load_model(mj_model(task, iterations=1))
+    with warnings.catch_warnings():
+      # Brax warns on every load that its System is unmaintained; we use it on purpose (only as the MJX model's
+      # carrier; the physics is MJX's), and the warning, printed once per trainer, breaks the progress bars.
+      warnings.filterwarnings("ignore", message="Brax System, piplines and environments", category=UserWarning)
+      sys = mjcf.load_model(mj_model(task, iterations=1))
     super().__init__(sys=sys, backend="mjx", n_frames=task.control_substeps, **kwargs)
     self._action_scale = jp.array([task.force_limit, task.force_limit, task.torque_limit])
     self._goal = jp.array(task.goal_pose[:2])

@@ -1,5 +1,7 @@
 """The Brax env: registration, wrappers, behaviour under constant pushes, gradients through contact."""
 
+import warnings
+
 import jax
 import jax.numpy as jp
 import numpy as np
@@ -95,3 +97,11 @@ def test_float64_flag_must_match_jax():
 def test_bad_solver_iterations_refused():
   with pytest.raises(BoxstepError, match="solver_iterations"):
     BoxStepEnv(solver_iterations=0)
+
+
+def test_building_the_env_prints_no_brax_maintenance_warning():
+  # The warning would print in the middle of every trainer's progress bar (boxstep_brax/env.py says why it goes).
+  with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    BoxStepEnv()
+  assert not [w for w in caught if "Brax System" in str(w.message)]
