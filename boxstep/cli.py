@@ -65,7 +65,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"boxstep {args.command}: error: {e}", file=sys.stderr)
     return 2
   except KeyboardInterrupt as e:
-    print(f"boxstep {args.command}: {e or 'interrupted'}", file=sys.stderr)
+    # A bare KeyboardInterrupt (a second Ctrl-C in the middle of an epoch) has an empty message.
+    print(f"boxstep {args.command}: {str(e) or 'interrupted'}", file=sys.stderr)
     return 130
 
 

@@ -109,3 +109,17 @@ def test_warm_start_from_another_network_is_refused_before_anything_runs(capsys,
   assert rc == 2 and len(cap.err.strip().splitlines()) == 1
   assert "hidden layers [32, 16, 8]" in cap.err and "hidden_sizes=[64, 64]" in cap.err
   assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("raised,line", [
+    (KeyboardInterrupt(), "boxstep train: interrupted"),
+    (KeyboardInterrupt("interrupted after epoch 3; checkpoint saved"), "boxstep train: interrupted after epoch 3"),
+])
+def test_ctrl_c_gives_one_line_that_says_so(capsys, monkeypatch, plan_file, tmp_path, raised, line):
+  # A second Ctrl-C inside an epoch raises a bare KeyboardInterrupt, whose message is empty.
+  def interrupted(args):
+    raise raised
+  monkeypatch.setattr("train.cli.run", interrupted)
+  rc, cap = run(capsys, "train", "--plan", plan_file, "--out", str(tmp_path / "r"))
+  assert rc == 130
+  assert cap.err.startswith(line) and len(cap.err.strip().splitlines()) == 1

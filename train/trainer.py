@@ -531,6 +531,9 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_f
       run.save_latest(last_epoch, state)
       raise KeyboardInterrupt(f"interrupted after epoch {last_epoch}; checkpoint saved, continue with "
                               "--resume") from None
+    if run is not None:
+      raise KeyboardInterrupt(f"interrupted in epoch {start_epoch}, before it finished; the run's checkpoints "
+                              "are as they were, continue with --resume") from None
     raise
   finally:
     interrupt.restore()
