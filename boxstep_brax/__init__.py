@@ -11,6 +11,17 @@ if "MUJOCO_GL" not in _os.environ:
   import ctypes.util as _ctypes_util
   _os.environ["MUJOCO_GL"] = "egl" if _ctypes_util.find_library("EGL") else "disable"
 
+# jaxlib 0.10's CPU LAPACK kernels split a large batched triangular solve over XLA's intra-op thread pool and
+# wait for the parts from inside a pool thread; when as many such solves run at once as the pool has threads
+# (two on a 2-core machine: MJX's Newton solver does a batched Cholesky solve per env step), every thread
+# waits and the process hangs at 0 % CPU. Seen at |B| = 1024 (a training run hung in its first epoch, 2026-12-18);
+# tests/test_xla_cpu_deadlock.py holds a four-solve reproducer. XLA's concurrency-optimised scheduler is what
+# puts the solves side by side; without it they run one after another. It must be set before JAX's CPU backend
+# starts, so it goes here, where every entry point imports first; a user's own setting of the flag wins.
+_DEADLOCK_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler"
+if _DEADLOCK_FLAG.lstrip("-") not in _os.environ.get("XLA_FLAGS", ""):
+  _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "") + f" {_DEADLOCK_FLAG}=false").strip()
+
 # mujoco.mjx prints "Failed to import warp" on stdout when the optional Warp backend is absent; that
 # would pollute machine-readable output (`boxstep info --json`), so its import is kept quiet.
 with _contextlib.redirect_stdout(_io.StringIO()):
