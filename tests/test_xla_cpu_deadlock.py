@@ -2,8 +2,9 @@
 says why and what avoids it). Four independent batched Cholesky solves of 4096 6×6 systems, the size of MJX's
 Newton step at a large batch, in a fresh process that imports boxstep_brax first, as every entry point does.
 Without the flag, scripts of this kind hung on this project's 2-core machine in every try (2026-12-18: 7 of 7, with
-two solves or four; this test, with boxstep_brax's flag removed, timed out), and so did a |B| = 1024 training run,
-twice, in its first epoch; compiled at XLA's optimisation level 0 the same script did not hang."""
+two solves or four; this test, with boxstep_brax's flag removed, timed out), and so did a |B| = 1024 training run
+in its first epoch, three times of three (once with --xla_cpu_multi_thread_eigen=false); compiled at XLA's
+optimisation level 0 the same script did not hang."""
 
 import os
 import subprocess
