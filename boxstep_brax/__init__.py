@@ -15,9 +15,10 @@ if "MUJOCO_GL" not in _os.environ:
 # wait for the parts from inside a pool thread; when as many such solves run at once as the pool has threads
 # (two on a 2-core machine: MJX's Newton solver does a batched Cholesky solve per env step), every thread
 # waits and the process hangs at 0 % CPU. Seen at |B| = 1024 (a training run hung in its first epoch, 2026-12-18);
-# tests/test_xla_cpu_deadlock.py holds a four-solve reproducer. XLA's concurrency-optimised scheduler is what
-# puts the solves side by side; without it they run one after another. It must be set before JAX's CPU backend
-# starts, so it goes here, where every entry point imports first; a user's own setting of the flag wins.
+# tests/test_xla_cpu_deadlock.py holds a four-solve reproducer. With XLA's concurrency-optimised scheduler off,
+# the reproducer and that run never hung on 2 cores (bench/RESULTS.md); that the scheduler is what puts the solves
+# side by side is our reading, not traced. It must be set before JAX's CPU backend starts, so it goes here, where
+# every entry point imports first; a user's own setting of the flag wins.
 _DEADLOCK_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler"
 if _DEADLOCK_FLAG.lstrip("-") not in _os.environ.get("XLA_FLAGS", ""):
   _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "") + f" {_DEADLOCK_FLAG}=false").strip()

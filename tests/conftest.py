@@ -7,13 +7,9 @@ import tempfile
 os.environ.setdefault("MPLBACKEND", "Agg")
 # XLA's CPU backend at optimisation level 0 (LLVM's codegen), in this process and in every process a test starts
 # (they inherit os.environ; set before JAX starts its backend). Compiling is most of the suite's time and the tests'
-# programs run for seconds. Measured back to back (2026-12-18, bench/RESULTS.md): a K = 6 gradient's trace and
-# compile take 5 % less (its XLA compile alone 22 %), an epoch's compile 14 % less, and the epoch runs 3.5x slower.
-# .ci/run's pytest on 2 cores: 27 min 40 s at 309ea8e, then 19 min 48 s and 25 min 17 s with the flag (the same
-# tests, runs an hour apart: this machine's speed varies more than the flag saves). The HLO is the same; results
-# move in the last bits (a first-epoch loss: 2.32113603 against 2.32113608 without the flag), so a test that
-# compares two processes runs both with it. The project's own commands compile at XLA's default level: their
-# programs run for minutes.
+# programs run for seconds: a compile takes 14-22 % less, the compiled epoch runs 3.5x slower (bench/RESULTS.md,
+# "The test suite at XLA's CPU optimisation level 0"). Results move in the last bits, so a test that compares two
+# processes runs both with the flag. The project's own commands compile at XLA's default level.
 if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
   os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
 sys.path.insert(0, os.path.dirname(__file__))  # tests/plans.py, the synthetic plans

@@ -1,10 +1,11 @@
 """jaxlib 0.10's batched LAPACK solves on CPU, run side by side, hung the process at 0 % CPU (boxstep_brax/__init__.py
-says why and what avoids it). Four independent batched Cholesky solves of 4096 6×6 systems, the size of MJX's
-Newton step at a large batch, in a fresh process that imports boxstep_brax first, as every entry point does.
-Without the flag, scripts of this kind hung on this project's 2-core machine in every try (2026-12-18: 7 of 7, with
-two solves or four; this test, with boxstep_brax's flag removed, timed out), and so did a |B| = 1024 training run
-in its first epoch, three times of three (once with --xla_cpu_multi_thread_eigen=false); compiled at XLA's
-optimisation level 0 the same script did not hang."""
+says why and what avoids it). Four independent batched Cholesky solves of 4096 6×6 systems, the size of MJX's Newton
+step at a large batch, in a fresh process that imports boxstep_brax first, as every entry point does. Without the
+flag, scripts of this kind hung on this project's 2-core machine in every try (2026-12-18: 5 of 5 with no XLA flag,
+two solves twice and four solves three times, this test with boxstep_brax's flag removed among them; 2 more with
+--xla_cpu_use_thunk_runtime=false or --xla_cpu_multi_thread_eigen=false), and so did a |B| = 1024 training run in
+its first epoch, three times of three (once with --xla_cpu_multi_thread_eigen=false); compiled at XLA's optimisation
+level 0 the same script did not hang."""
 
 import os
 import subprocess
@@ -25,8 +26,9 @@ SCRIPT = textwrap.dedent("""
     solve = jax.vmap(lambda m, b: jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(m), b))
     f = jax.jit(lambda ms, bs: [solve(m, b) for m, b in zip(ms, bs)])
     for i in range(20):
-      out = jax.block_until_ready(f(mats, [b + i for b in rhs]))
-    residual = max(float(jp.abs(m @ x[..., None] - (b + 19)[..., None]).max()) for m, x, b in zip(mats, out, rhs))
+      shifted = [b + i for b in rhs]
+      out = jax.block_until_ready(f(mats, shifted))
+    residual = max(float(jp.abs(m @ x[..., None] - b[..., None]).max()) for m, x, b in zip(mats, out, shifted))
     print("solved", residual)
 """)
 
