@@ -1,11 +1,10 @@
-"""What every benchmark records: the date, the command, the hardware."""
+"""What every benchmark records: the date, the command, the hardware, the package versions."""
 
 from __future__ import annotations
 
 import datetime
 import json
 import os
-import platform
 from pathlib import Path
 
 RESULTS = Path(__file__).parent / "results.jsonl"
@@ -16,12 +15,15 @@ def hardware() -> str:
 
   dev = jax.devices()[0]
   if dev.platform == "cpu":
-    return f"CPU ({os.cpu_count()} cores, {platform.processor() or platform.machine()}), jax {jax.__version__}"
+    from boxstep_brax.provenance import cpu_model
+    return f"CPU ({os.cpu_count()} cores, {cpu_model()}), jax {jax.__version__}"
   return f"{dev.device_kind} x{jax.device_count()}, jax {jax.__version__}"
 
 
 def append_result(command: str, figures: dict) -> None:
+  from boxstep_brax.provenance import stack_versions
+
   row = {"date": datetime.date.today().isoformat(), "command": command, "hardware": hardware(),
-         "figures": figures}
+         "versions": stack_versions(), "figures": figures}
   with RESULTS.open("a") as f:
     f.write(json.dumps(row) + "\n")

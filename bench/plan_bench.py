@@ -22,14 +22,8 @@ HERE = Path(__file__).parent
 
 
 def cpu_description() -> str:
-  model = platform.processor() or platform.machine()
-  try:
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-      if line.startswith("model name"):
-        model = line.split(":", 1)[1].strip()
-        break
-  except OSError:
-    pass
+  from boxstep_brax.provenance import cpu_model
+  model = cpu_model()
   try:
     cores = len(os.sched_getaffinity(0))
   except AttributeError:
@@ -91,8 +85,9 @@ def main(argv=None) -> int:
   if args.no_write:
     return 0
   command = "python bench/plan_bench.py " + " ".join(argv if argv is not None else sys.argv[1:])
+  from boxstep_brax.provenance import stack_versions
   row = {"date": datetime.date.today().isoformat(), "command": command.strip(), "hardware": cpu_description(),
-         "figures": figures}
+         "versions": stack_versions(), "figures": figures}
   with (HERE / "results.jsonl").open("a") as f:
     f.write(json.dumps(row) + "\n")
   results_md = HERE / "RESULTS.md"

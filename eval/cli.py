@@ -68,6 +68,9 @@ def format_report(r: dict) -> str:
     c = r["finger_place_counts"]
     lines.append(f"  fingers ended: {c['behind']} behind the box, {c['on_top']} on top of it, "
                  f"{c['elsewhere']} elsewhere")
+  if r.get("physics_version_changes"):
+    lines.append(f"  trained on other versions than this evaluation's ({', '.join(r['physics_version_changes'])}): "
+                 "its numbers may differ from those of the run's own validation")
   if r["nonfinite_episodes"]:
     lines.append(f"  {r['nonfinite_episodes']} episodes ended in a non-finite state")
   return "\n".join(lines)

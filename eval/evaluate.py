@@ -80,14 +80,23 @@ def evaluate_run(run_dir: str | Path, checkpoint: str | int = "best", episodes: 
 
 def run_report(run_dir, checkpoint, epoch: int, config, metrics: dict, initial_states) -> dict:
   """The JSON-able evaluation of one run's checkpoint (what `boxstep eval --json` writes)."""
+  from boxstep_brax.provenance import physics_changes, stack_versions
+  from train.checkpoints import run_versions
+
+  now = stack_versions()
+  # The versions the checkpoint's epoch was trained with: the last versions.json entry that starts at or before it.
+  trained = [e for e in run_versions(run_dir) or [] if e["from_epoch"] <= max(int(epoch), 0)]
+  trained_with = trained[-1]["versions"] if trained else None
   return {"run": str(run_dir), "checkpoint": str(checkpoint), "checkpoint_epoch": int(epoch), "mode": config.mode,
           "float64": config.float64, "solver_iterations": config.solver_iterations, "hardware": hardware(),
+          "versions": now, "trained_with_versions": trained_with,
+          "physics_version_changes": physics_changes(trained_with, now) if trained_with else [],
           **metrics, "initial_states": np.asarray(initial_states).tolist()}
 
 
 def hardware() -> str:
-  """The devices the numbers came from, e.g. 'cpu: cpu x1, 2 CPU cores, jax 0.10.2'."""
-  import os
+  """The devices the numbers came from, e.g. 'cpu: cpu x1, 2 CPU cores, AMD EPYC, jax 0.10.2'."""
+  from boxstep_brax.provenance import cpu_description
   devices = jax.devices()
   kinds = sorted({f"{d.platform}: {d.device_kind}" for d in devices})
-  return f"{', '.join(kinds)} x{len(devices)}, {os.cpu_count()} CPU cores, jax {jax.__version__}"
+  return f"{', '.join(kinds)} x{len(devices)}, {cpu_description()}, jax {jax.__version__}"

@@ -255,13 +255,15 @@ def run(args) -> int:
   jobs = args.jobs or default_jobs(len(training_groups(configs)))
   print(f"boxstep reproduce, scale {scale['name']} on {hw}:")
   print(json.dumps({k: v for k, v in scale.items() if k != "name"}, sort_keys=True))
+  from boxstep_brax.provenance import stack_versions
   record = {"command": _command(args), "argv": sys.argv, "cwd": os.getcwd(), "scale": scale, "hardware": hw,
-            "jobs": jobs,
+            "versions": stack_versions(), "jobs": jobs,
             "devices": [str(d) for d in jax.devices()], "stage_wall_s": stages.seconds, "finished": False}
   if earlier is not None:
     # What the earlier invocations were, so the record says how the results came about.
     record["earlier"] = earlier.get("earlier", []) + [{k: earlier.get(k) for k in ("command", "hardware",
-                                                                                     "stage_wall_s", "finished")}]
+                                                                                     "versions", "stage_wall_s",
+                                                                                     "finished")}]
   _write_json(out / "reproduce.json", record)
 
   # 1. The plan.

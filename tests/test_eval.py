@@ -83,6 +83,10 @@ def test_eval_writes_every_field_and_matches_a_direct_rollout(run_dir, plan, tmp
     assert key in r, key
   assert r["episodes"] == EPISODES == len(r["position_error"]) == len(r["final_theta"])
   assert r["checkpoint_epoch"] == 2 and r["mode"] == "guided"
+  # Trained and evaluated in this venv: the same versions, no warning.
+  from boxstep_brax.provenance import stack_versions
+  assert r["versions"] == stack_versions() == r["trained_with_versions"]
+  assert r["versions"]["mujoco-mjx"] and r["physics_version_changes"] == [] and "other versions" not in printed
   errors, final = direct_final_errors(run_dir, "latest", EPISODES, HORIZON)
   np.testing.assert_allclose(r["position_error"], errors, rtol=1e-9, atol=1e-9)
   np.testing.assert_allclose(r["final_box_pose"], final[:, :3], rtol=1e-9, atol=1e-9)
@@ -209,6 +213,47 @@ def test_eval_refuses_a_run_without_checkpoints(run_dir, tmp_path, capsys):
   one_line_error(capsys, "no checkpoints")
   assert main(["eval", "--run", str(run_dir), "--checkpoint", "999"]) == 2
   one_line_error(capsys, "999")
+
+
+def test_eval_says_when_the_checkpoint_trained_on_another_simulator(run_dir, tmp_path, capsys):
+  """A run whose versions.json names another mujoco-mjx from the checkpoint's epoch on: the report says so."""
+  from boxstep_brax.provenance import stack_versions
+  copy = tmp_path / "old_stack"
+  shutil.copytree(run_dir, copy)
+  log = json.loads((copy / "versions.json").read_text())
+  assert [e["from_epoch"] for e in log] == [0]
+  later = dict(log[0]["versions"], **{"mujoco-mjx": "0.0.1"})
+  (copy / "versions.json").write_text(json.dumps(log + [{"from_epoch": 2, "versions": later}]))
+  out = tmp_path / "eval.json"
+  assert main(["eval", "--run", str(copy), "--checkpoint", "latest", "--episodes", str(EPISODES),
+               "--horizon", str(HORIZON), "--json", str(out)]) == 0
+  change = f"mujoco-mjx 0.0.1 -> {stack_versions()['mujoco-mjx']}"
+  assert f"trained on other versions than this evaluation's ({change})" in capsys.readouterr().out
+  r = json.loads(out.read_text())
+  assert r["physics_version_changes"] == [change] and r["trained_with_versions"] == later
+  # Epoch 1 precedes the entry of epoch 2: it trained with the first entry's versions.
+  from eval.evaluate import run_report
+  from train.config import TrainConfig
+  config = TrainConfig.validated(json.loads((copy / "config.json").read_text()))
+  assert run_report(copy, "1", 1, config, {}, np.zeros((0, 12)))["physics_version_changes"] == []
+
+
+def test_a_resume_on_other_versions_is_recorded_from_the_epoch_it_trains(plan, tmp_path):
+  from boxstep_brax.provenance import stack_versions
+  from train.checkpoints import RunDirectory, run_versions
+  from train.config import TrainConfig
+  config = TrainConfig.create()
+  run = RunDirectory(tmp_path / "r", config, plan)
+  run.save_latest(4, {"x": np.zeros(2)})
+  run.close()
+  assert run_versions(tmp_path / "r") == [{"from_epoch": 0, "versions": stack_versions()}]
+  RunDirectory(tmp_path / "r", config, plan, resume=True).close()  # the same install: nothing added
+  assert len(run_versions(tmp_path / "r")) == 1
+  older = dict(stack_versions(), jax="0.4.0")
+  (tmp_path / "r" / "versions.json").write_text(json.dumps([{"from_epoch": 0, "versions": older}]))
+  RunDirectory(tmp_path / "r", config, plan, resume=True).close()
+  assert run_versions(tmp_path / "r") == [{"from_epoch": 0, "versions": older},
+                                          {"from_epoch": 5, "versions": stack_versions()}]
 
 
 def test_eval_refuses_a_checkpoint_of_another_network(run_dir, plan, tmp_path, capsys):

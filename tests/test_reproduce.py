@@ -67,11 +67,13 @@ def test_table3_has_the_papers_four_columns_and_the_imitation_start(results):
     assert number in md
 
 
-def test_reproduce_json_records_command_hardware_scale_and_stage_times(results):
+def test_reproduce_json_records_command_hardware_versions_scale_and_stage_times(results):
+  from boxstep_brax.provenance import stack_versions
   r = json.loads((results / "reproduce.json").read_text())
   assert r["finished"] is True
   assert r["command"].startswith("boxstep reproduce --scale test")
   assert r["hardware"] and r["devices"]
+  assert r["versions"] == stack_versions() and r["versions"]["mujoco-mjx"]
   assert r["jobs"] == min(2, os.cpu_count())  # the test scale's two compiled trainers, one process each
   assert r["scale"]["train"] == SCALES["test"]["train"]
   assert set(r["stage_wall_s"]) == {"plan", "train", "baselines", "evaluate", "table", "figures"}
@@ -92,6 +94,7 @@ def test_resume_trains_what_is_missing_and_redoes_the_rest(results, tmp_path):
   r = json.loads((out / "reproduce.json").read_text())
   assert r["finished"] and r["command"].endswith("--resume")
   assert r["earlier"][0]["command"].startswith("boxstep reproduce --scale test") and r["earlier"][0]["finished"]
+  assert r["earlier"][0]["versions"] == r["versions"]
 
 
 @pytest.mark.parametrize("extra, words", [([], "nothing to resume"), (["--seeds", "2"], "not 'test' with 2")])

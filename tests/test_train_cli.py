@@ -123,3 +123,23 @@ def test_ctrl_c_gives_one_line_that_says_so(capsys, monkeypatch, plan_file, tmp_
   rc, cap = run(capsys, "train", "--plan", plan_file, "--out", str(tmp_path / "r"))
   assert rc == 130
   assert cap.err.startswith(line) and len(cap.err.strip().splitlines()) == 1
+
+
+def test_a_resume_on_another_simulator_says_so_before_training(capsys, monkeypatch, plan_file, tmp_path):
+  import json
+
+  from boxstep_brax import load_plan
+  from boxstep_brax.provenance import stack_versions
+  from train.checkpoints import RunDirectory
+  from train.config import TrainConfig
+  RunDirectory(tmp_path / "r", TrainConfig.create(), load_plan(plan_file)).close()
+  older = dict(stack_versions(), mujoco="3.3.0")
+  (tmp_path / "r" / "versions.json").write_text(json.dumps([{"from_epoch": 0, "versions": older}]))
+
+  def stop(**kwargs):
+    raise KeyboardInterrupt("stopped by the test")
+  monkeypatch.setattr("train.trainer.train", stop)
+  rc, cap = run(capsys, "train", "--plan", plan_file, "--out", str(tmp_path / "r"), "--resume")
+  assert rc == 130
+  assert f"resuming on other versions than the run's last epochs trained with (mujoco 3.3.0 -> " \
+         f"{stack_versions()['mujoco']})" in cap.out

@@ -7,6 +7,8 @@
   RUN/checkpoints/latest/  every `checkpoint_every` epochs and at the end; the last `keep_checkpoints`
   RUN/checkpoints/best/    the best by validation loss, or by final error (TrainConfig.best_metric)
   RUN/init_from.json       only in a run started from another run's parameters: which run and checkpoint
+  RUN/versions.json        the package versions it trained with: one entry from epoch 0, and one more from the
+                           epoch where a --resume ran on other versions (boxstep_brax/provenance.py)
 
 A checkpoint holds the policy parameters, the optimizer state, the observation normalizer, the non-finite
 counter, the epoch and the seed's keys. Orbax writes each checkpoint to a temporary folder and renames it
@@ -27,6 +29,7 @@ import orbax.checkpoint as ocp
 
 from boxstep_brax.errors import BoxstepError
 from boxstep_brax.plan import Plan, load_plan, save_plan
+from boxstep_brax.provenance import stack_versions
 from train.config import TrainConfig
 
 LATEST, BEST = "latest", "best"
@@ -35,6 +38,7 @@ LATEST, BEST = "latest", "best"
 START = "start"
 START_EPOCH = -1
 INIT_FROM = "init_from.json"
+VERSIONS = "versions.json"
 _ABSENT = object()  # a setting one of two configs leaves out
 
 
@@ -100,6 +104,19 @@ class RunDirectory:
     self.latest = _manager(ckpt / LATEST, config.keep_checkpoints)
     self.best = _manager(ckpt / BEST, 1, best_metric=config.best_metric)
     self._writer = None
+    self._record_versions()
+
+  def _record_versions(self) -> None:
+    """Adds this process's versions to versions.json if they differ from the last entry's (a resume on
+    another install), from the epoch after the latest checkpoint, where training goes on."""
+    log, now = run_versions(self.path) or [], stack_versions()
+    if log and log[-1]["versions"] == now:
+      return
+    step = self.latest.latest_step()
+    log.append({"from_epoch": 0 if step is None else int(step) + 1, "versions": now})
+    tmp = self.path / f".{VERSIONS}.tmp"
+    tmp.write_text(json.dumps(log, indent=2) + "\n")
+    os.replace(tmp, self.path / VERSIONS)
 
   @property
   def init_from(self) -> dict | None:
@@ -204,6 +221,17 @@ def restore(manager: ocp.CheckpointManager, step: int, template):
   abstract = jax.tree_util.tree_map(ocp.utils.to_shape_dtype_struct, _tree(template, 0))
   tree = manager.restore(step, args=ocp.args.StandardRestore(abstract))
   return tree["state"], int(tree["epoch"])
+
+
+def run_versions(run_dir: str | os.PathLike) -> list[dict] | None:
+  """The entries of a run's versions.json (`RunDirectory`), None for a run from before it was written."""
+  path = Path(run_dir) / VERSIONS
+  if not path.is_file():
+    return None
+  try:
+    return json.loads(path.read_text())
+  except json.JSONDecodeError:
+    raise BoxstepError(f"{path}: not valid JSON") from None
 
 
 def checkpoint_steps(run_dir: str | os.PathLike) -> dict[str, list[int]]:

@@ -62,6 +62,14 @@ def run(args) -> int:
 
   print(f"training {config.mode} APG on {jax.devices()[0].platform.upper()} ({jax.device_count()} device(s)), "
         f"|B|={config.batch_size}, N={config.horizon}, {config.epochs} epochs -> {out}", flush=True)
+  if args.resume:
+    from boxstep_brax.provenance import physics_changes
+    from train.checkpoints import run_versions
+    log = run_versions(out)
+    changes = physics_changes(log[-1]["versions"]) if log else []
+    if changes:
+      print(f"resuming on other versions than the run's last epochs trained with ({', '.join(changes)}): "
+            f"{out / 'versions.json'} records from which epoch", flush=True)
   if args.init_from:
     print(f"starting from the parameters of {args.init_from} (checkpoint {args.init_checkpoint}), "
           "with a fresh optimizer", flush=True)
