@@ -234,6 +234,29 @@ def test_interrupted_and_resumed_equals_uninterrupted(tiny_run, plan, tmp_path):
   assert "jit(_epoch_step)" not in compiled, compiled
 
 
+@pytest.mark.parametrize("resume", [False, True])
+def test_ctrl_c_in_the_first_epoch_says_nothing_was_saved_and_leaves_the_checkpoints(tiny_run, plan, tmp_path,
+                                                                                       monkeypatch, resume):
+  import shutil
+  out, config, _, _ = tiny_run
+  run_dir = tmp_path / "r"
+  if resume:  # a finished run resumed with more epochs, interrupted in the first of them
+    shutil.copytree(out, run_dir)
+    config = config.model_copy(update={"epochs": config.epochs + 2})
+  before = checkpoints.checkpoint_steps(run_dir) if resume else None
+  with jax.enable_x64(config.float64):  # as train() asks for it: the same cached trainer
+    trainer = get_trainer(plan, config)
+
+  def interrupted(state, epoch):
+    raise KeyboardInterrupt
+  monkeypatch.setattr(trainer, "epoch_step", interrupted)
+  first = TINY["epochs"] if resume else 0
+  with pytest.raises(KeyboardInterrupt, match=f"interrupted in epoch {first}, before it finished; the run's "
+                                              "checkpoints are as they were"):
+    train(plan=plan, config=config, checkpoint_dir=run_dir, resume=resume)
+  assert checkpoints.checkpoint_steps(run_dir) == (before or {"latest": [], "best": [], "start": []})
+
+
 def test_a_checkpoint_cut_short_by_a_kill_is_dropped_on_resume(tiny_run, plan, tmp_path):
   import shutil
   out, config, params, _ = tiny_run
