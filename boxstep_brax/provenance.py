@@ -4,9 +4,8 @@
 this project is measured on are not always the same kind of CPU. On 2026-12-19 the main job gave the same numbers
 with mujoco-mjx 4.1.0 and 4.2.0 on one AMD EPYC, but other ones than on 2026-12-18's machine with 4.1.0 and the
 same code (bench/RESULTS.md; our reading, not traced: XLA compiles for the host's instruction set, and training
-amplifies the rounding differences). So runs, evaluations, reproductions
-and benchmarks write both down, and an evaluation says when its checkpoint was trained on another simulator or
-autodiff stack.
+amplifies the rounding differences). So runs, evaluations, reproductions and benchmarks write both down, and an
+evaluation says when its checkpoint was trained on another simulator or autodiff stack.
 """
 
 from __future__ import annotations

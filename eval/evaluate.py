@@ -81,12 +81,9 @@ def evaluate_run(run_dir: str | Path, checkpoint: str | int = "best", episodes: 
 def run_report(run_dir, checkpoint, epoch: int, config, metrics: dict, initial_states) -> dict:
   """The JSON-able evaluation of one run's checkpoint (what `boxstep eval --json` writes)."""
   from boxstep_brax.provenance import physics_changes, stack_versions
-  from train.checkpoints import run_versions
+  from train.checkpoints import versions_at
 
-  now = stack_versions()
-  # The versions the checkpoint's epoch was trained with: the last versions.json entry that starts at or before it.
-  trained = [e for e in run_versions(run_dir) or [] if e["from_epoch"] <= max(int(epoch), 0)]
-  trained_with = trained[-1]["versions"] if trained else None
+  now, trained_with = stack_versions(), versions_at(run_dir, epoch)
   return {"run": str(run_dir), "checkpoint": str(checkpoint), "checkpoint_epoch": int(epoch), "mode": config.mode,
           "float64": config.float64, "solver_iterations": config.solver_iterations, "hardware": hardware(),
           "versions": now, "trained_with_versions": trained_with,

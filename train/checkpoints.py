@@ -234,6 +234,15 @@ def run_versions(run_dir: str | os.PathLike) -> list[dict] | None:
     raise BoxstepError(f"{path}: not valid JSON") from None
 
 
+def versions_at(run_dir: str | os.PathLike, epoch: int | None = None) -> dict | None:
+  """The package versions a run trained `epoch` with (the start checkpoint's, -1, as epoch 0's; None: its last
+  epochs'), from versions.json; None for a run from before it was written."""
+  log = run_versions(run_dir) or []
+  if epoch is not None:
+    log = [e for e in log if e["from_epoch"] <= max(int(epoch), 0)]
+  return log[-1]["versions"] if log else None
+
+
 def checkpoint_steps(run_dir: str | os.PathLike) -> dict[str, list[int]]:
   """The saved steps under latest/, best/ and start/ (epochs; start/ holds step 0 only): the step folders Orbax
   finished (it writes _CHECKPOINT_METADATA last; a process killed mid-save can leave a step folder without

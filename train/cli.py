@@ -64,9 +64,9 @@ def run(args) -> int:
         f"|B|={config.batch_size}, N={config.horizon}, {config.epochs} epochs -> {out}", flush=True)
   if args.resume:
     from boxstep_brax.provenance import physics_changes
-    from train.checkpoints import run_versions
-    log = run_versions(out)
-    changes = physics_changes(log[-1]["versions"]) if log else []
+    from train.checkpoints import versions_at
+    last = versions_at(out)
+    changes = physics_changes(last) if last else []
     if changes:
       print(f"resuming on other versions than the run's last epochs trained with ({', '.join(changes)}): "
             f"{out / 'versions.json'} records from which epoch", flush=True)
