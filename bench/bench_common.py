@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import datetime
 import json
-import os
 from pathlib import Path
 
 RESULTS = Path(__file__).parent / "results.jsonl"
@@ -15,8 +14,8 @@ def hardware() -> str:
 
   dev = jax.devices()[0]
   if dev.platform == "cpu":
-    from boxstep_brax.provenance import cpu_model
-    return f"CPU ({os.cpu_count()} cores, {cpu_model()}), jax {jax.__version__}"
+    from boxstep_brax.provenance import cpu_description
+    return f"{cpu_description()}, jax {jax.__version__}"
   return f"{dev.device_kind} x{jax.device_count()}, jax {jax.__version__}"
 
 

@@ -21,14 +21,9 @@ from pathlib import Path
 HERE = Path(__file__).parent
 
 
-def cpu_description() -> str:
-  from boxstep_brax.provenance import cpu_model
-  model = cpu_model()
-  try:
-    cores = len(os.sched_getaffinity(0))
-  except AttributeError:
-    cores = os.cpu_count()
-  return f"CPU ({cores} cores, {model}), python {platform.python_version()}"
+def hardware() -> str:
+  from boxstep_brax.provenance import cpu_description
+  return f"{cpu_description()}, python {platform.python_version()}"
 
 
 def main(argv=None) -> int:
@@ -86,7 +81,7 @@ def main(argv=None) -> int:
     return 0
   command = "python bench/plan_bench.py " + " ".join(argv if argv is not None else sys.argv[1:])
   from boxstep_brax.provenance import stack_versions
-  row = {"date": datetime.date.today().isoformat(), "command": command.strip(), "hardware": cpu_description(),
+  row = {"date": datetime.date.today().isoformat(), "command": command.strip(), "hardware": hardware(),
          "versions": stack_versions(), "figures": figures}
   with (HERE / "results.jsonl").open("a") as f:
     f.write(json.dumps(row) + "\n")

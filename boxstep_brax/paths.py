@@ -38,3 +38,22 @@ def check_output_file(path: str | os.PathLike, flag: str, overwrite: bool = True
   if path.exists() and not os.access(path, os.W_OK):
     raise BoxstepError(f"{flag} {path}: file is not writable")
   return path
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> None:
+  """Writes `text` to `path` through a temporary file beside it and a rename: a reader, or the next `--resume`
+  after a kill, sees the old file or the new one, never a half-written one."""
+  path = Path(path)
+  tmp = path.with_name(f".{path.name}.tmp")
+  try:
+    tmp.write_text(text)
+    os.replace(tmp, path)
+  except BaseException:
+    tmp.unlink(missing_ok=True)
+    raise
+
+
+def write_json_atomic(path: str | os.PathLike, data, default=None) -> None:
+  """`data` as indented JSON (`default` as json.dumps takes it), written by `write_text_atomic`."""
+  import json
+  write_text_atomic(path, json.dumps(data, indent=2, default=default) + "\n")

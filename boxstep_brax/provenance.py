@@ -54,6 +54,14 @@ def cpu_model() -> str:
   return platform.processor() or platform.machine()
 
 
+def usable_cores() -> int:
+  """The cores this process may run on (a container or `taskset` may allow fewer than the machine has)."""
+  try:
+    return len(os.sched_getaffinity(0))
+  except AttributeError:  # not on Linux
+    return os.cpu_count() or 1
+
+
 def cpu_description() -> str:
-  """e.g. '2 CPU cores, AMD EPYC'."""
-  return f"{os.cpu_count()} CPU cores, {cpu_model()}"
+  """e.g. '2 CPU cores, AMD EPYC': how every result file and benchmark row names the CPU it ran on."""
+  return f"{usable_cores()} CPU cores, {cpu_model()}"

@@ -5,12 +5,11 @@ validation states (or G2 ones), on the run's own task or on another plan's; fina
 from __future__ import annotations
 
 import argparse
-import json
 import os
 from pathlib import Path
 
 from boxstep_brax.errors import BoxstepError
-from boxstep_brax.paths import check_output_file
+from boxstep_brax.paths import check_output_file, write_json_atomic
 from eval.evaluate import DEFAULT_EPISODES, DEFAULT_SEED, check_settings
 from eval.rollout import DEFAULT_HORIZON
 
@@ -37,9 +36,7 @@ def check_json_target(path: str | os.PathLike) -> Path:
 
 
 def write_json(path: Path, data: dict) -> None:
-  tmp = path.with_name(f".{path.name}.tmp")
-  tmp.write_text(json.dumps(data, indent=2) + "\n")
-  os.replace(tmp, path)
+  write_json_atomic(path, data)
 
 
 def format_report(r: dict) -> str:

@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from boxstep_brax.errors import BoxstepError
+from boxstep_brax.paths import write_json_atomic
 from eval.scales import SCALES, get_scale
 
 # Table 3 of the paper: final position error (m).
@@ -384,9 +385,7 @@ def _read_record(path: Path) -> dict | None:
 
 
 def _write_json(path: Path, data) -> None:
-  tmp = path.with_name(f".{path.name}.tmp")
-  tmp.write_text(json.dumps(data, indent=2, default=_jsonable) + "\n")
-  os.replace(tmp, path)
+  write_json_atomic(path, data, default=_jsonable)
 
 
 def _jsonable(o):

@@ -15,7 +15,6 @@ SIGTERM (Linux) and saves likewise.
 from __future__ import annotations
 
 import multiprocessing
-import os
 import signal
 import sys
 from collections import deque
@@ -38,9 +37,11 @@ def training_groups(configs: dict) -> list[list]:
 def default_jobs(n_groups: int) -> int:
   """On a CPU, a process per group up to one per core; on an accelerator, 1."""
   import jax
+
+  from boxstep_brax.provenance import usable_cores
   if jax.default_backend() != "cpu":
     return 1
-  return max(1, min(n_groups, os.cpu_count() or 1))
+  return max(1, min(n_groups, usable_cores()))
 
 
 def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool) -> None:

@@ -6,7 +6,6 @@ when both run in one session.
 
 import dataclasses
 import json
-import os
 import shutil
 import signal
 import subprocess
@@ -68,13 +67,13 @@ def test_table3_has_the_papers_four_columns_and_the_imitation_start(results):
 
 
 def test_reproduce_json_records_command_hardware_versions_scale_and_stage_times(results):
-  from boxstep_brax.provenance import stack_versions
+  from boxstep_brax.provenance import stack_versions, usable_cores
   r = json.loads((results / "reproduce.json").read_text())
   assert r["finished"] is True
   assert r["command"].startswith("boxstep reproduce --scale test")
   assert r["hardware"] and r["devices"]
   assert r["versions"] == stack_versions() and r["versions"]["mujoco-mjx"]
-  assert r["jobs"] == min(2, os.cpu_count())  # the test scale's two compiled trainers, one process each
+  assert r["jobs"] == min(2, usable_cores())  # the test scale's two compiled trainers, one process each
   assert r["scale"]["train"] == SCALES["test"]["train"]
   assert set(r["stage_wall_s"]) == {"plan", "train", "baselines", "evaluate", "table", "figures"}
   assert all(v >= 0 for v in r["stage_wall_s"].values())

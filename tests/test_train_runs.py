@@ -25,7 +25,9 @@ def test_runs_that_share_a_compiled_trainer_are_one_group():
 
 
 def test_default_jobs_on_a_cpu_is_a_process_per_group_up_to_the_cores():
-  cores = os.cpu_count() or 1
+  from boxstep_brax.provenance import usable_cores
+  cores = usable_cores()
+  assert cores <= (os.cpu_count() or 1)
   assert default_jobs(1) == 1
   assert default_jobs(3) == min(3, cores)
   assert default_jobs(100) == cores

@@ -28,6 +28,7 @@ import numpy as np
 import orbax.checkpoint as ocp
 
 from boxstep_brax.errors import BoxstepError
+from boxstep_brax.paths import write_json_atomic, write_text_atomic
 from boxstep_brax.plan import Plan, load_plan, save_plan
 from boxstep_brax.provenance import stack_versions
 from train.config import TrainConfig
@@ -87,8 +88,9 @@ class RunDirectory:
       saved_plan = load_plan(self.path / "plan.npz")
       if not saved_plan.equals(plan):
         raise BoxstepError(f"{self.path}: --resume with a different plan than the run was started with")
-      # epochs may grow on resume; record the config now in force.
-      (self.path / "config.json").write_text(config.to_json())
+      # epochs may grow on resume; record the config now in force (atomically: a kill here must leave a run
+      # that the next --resume can still read).
+      write_text_atomic(self.path / "config.json", config.to_json())
     else:
       if self.path.exists() and any(self.path.iterdir()):
         raise BoxstepError(f"{self.path}: already exists; pass --resume to continue it, or choose another --out")
@@ -96,7 +98,7 @@ class RunDirectory:
         self.path.mkdir(parents=True, exist_ok=True)
       except OSError as e:
         raise BoxstepError(f"{self.path}: cannot create the run directory ({e.strerror})") from None
-      (self.path / "config.json").write_text(config.to_json())
+      write_text_atomic(self.path / "config.json", config.to_json())
       save_plan(plan, self.path / "plan.npz")
       if init_from is not None:
         (self.path / INIT_FROM).write_text(json.dumps(init_from, indent=2, sort_keys=True))
@@ -114,9 +116,7 @@ class RunDirectory:
       return
     step = self.latest.latest_step()
     log.append({"from_epoch": 0 if step is None else int(step) + 1, "versions": now})
-    tmp = self.path / f".{VERSIONS}.tmp"
-    tmp.write_text(json.dumps(log, indent=2) + "\n")
-    os.replace(tmp, self.path / VERSIONS)
+    write_json_atomic(self.path / VERSIONS, log)
 
   @property
   def init_from(self) -> dict | None:
@@ -194,9 +194,7 @@ class RunDirectory:
 
   def _truncate_metrics(self, epoch: int) -> None:
     rows = [r for r in self.read_metrics() if r["epoch"] <= epoch]
-    tmp = self.path / "metrics.jsonl.tmp"
-    tmp.write_text("".join(json.dumps(r) + "\n" for r in rows))
-    os.replace(tmp, self.path / "metrics.jsonl")
+    write_text_atomic(self.path / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
     shutil.rmtree(self.path / "tb", ignore_errors=True)  # rewritten from the kept rows
     for r in rows:
       self._log_tb(r)

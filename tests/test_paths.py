@@ -1,0 +1,52 @@
+"""boxstep_brax.paths: the output-path checks and the atomic writer every JSON result file goes through."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from boxstep_brax.errors import BoxstepError
+from boxstep_brax.paths import check_output_file, write_json_atomic, write_text_atomic
+
+
+def test_an_atomic_write_replaces_the_file_and_leaves_no_temporary(tmp_path):
+  path = tmp_path / "r.json"
+  path.write_text("old")
+  write_json_atomic(path, {"x": np.float32(1.5)}, default=lambda o: o.item())
+  assert json.loads(path.read_text()) == {"x": 1.5}
+  assert sorted(p.name for p in tmp_path.iterdir()) == ["r.json"]
+
+
+def test_a_write_that_fails_before_the_rename_keeps_the_old_file(tmp_path, monkeypatch):
+  path = tmp_path / "config.json"
+  path.write_text('{"epochs": 3}')
+
+  def killed(*_):
+    raise KeyboardInterrupt  # as a Ctrl-C between the write and the rename would
+
+  monkeypatch.setattr(os, "replace", killed)
+  with pytest.raises(KeyboardInterrupt):
+    write_text_atomic(path, '{"epochs": 30}')
+  assert path.read_text() == '{"epochs": 3}'
+  assert sorted(p.name for p in tmp_path.iterdir()) == ["config.json"]
+
+
+def test_a_json_value_it_cannot_write_leaves_the_old_file(tmp_path):
+  path = tmp_path / "r.json"
+  path.write_text("old")
+  with pytest.raises(TypeError):
+    write_json_atomic(path, {"x": object()})
+  assert path.read_text() == "old"
+
+
+def test_output_checks_refuse_a_directory_an_existing_file_and_a_missing_parent(tmp_path):
+  with pytest.raises(BoxstepError, match="is a directory"):
+    check_output_file(tmp_path, "--json")
+  (tmp_path / "a.json").write_text("{}")
+  with pytest.raises(BoxstepError, match="already exists"):
+    check_output_file(tmp_path / "a.json", "--out", overwrite=False)
+  with pytest.raises(BoxstepError, match="no such directory"):
+    check_output_file(tmp_path / "missing" / "a.json", "--json", parent_must_exist=True)
+  assert check_output_file(tmp_path / "new" / "a.json", "--json") == tmp_path / "new" / "a.json"
+  assert not (tmp_path / "new").exists()  # a check writes nothing
