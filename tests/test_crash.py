@@ -41,20 +41,23 @@ def reference(tmp_path_factory):
   return plan, plan_file, params
 
 
-@pytest.mark.parametrize("trial", [0, 1])
-def test_sigkill_at_a_random_moment_then_resume(reference, tmp_path, trial, private_cache_env):
-  # (`reference`, module-scoped, is set up first: the private cache copy holds its compiles.)
+def test_sigkill_at_a_random_moment_then_resume(reference, tmp_path, private_cache_env):
+  # (`reference`, module-scoped, is set up first: the private cache copy holds its compiles.) One kill a run, at
+  # a moment drawn anew each run (printed on failure): a process costs ~70 s of CI, and two kills at fixed
+  # moments cover no more moments over many runs than one drawn each time.
   plan, plan_file, params = reference
   out = tmp_path / "killed"
+  delay = random.uniform(0.0, 1.5)
   proc = subprocess.Popen(_cli(plan_file, out), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                           env=private_cache_env)
   try:
     wait_for_a_checkpoint(proc, out)
-    time.sleep(random.Random(trial).uniform(0.0, 1.5))
+    time.sleep(delay)
   finally:
     proc.send_signal(signal.SIGKILL)
     proc.wait()
   saved = checkpoints.checkpoint_steps(out)["latest"]
+  print(f"killed {delay:.3f} s after the first checkpoint; checkpoints left: {saved}")
   assert proc.returncode == -signal.SIGKILL and saved[-1] < SETTINGS["epochs"] - 1, "the run ended before the kill"
   # Every checkpoint left behind is complete and readable (Orbax renames a finished save into place).
   for step in saved:
