@@ -64,8 +64,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
   p.add_argument("--no-progress", action="store_true", help="no progress bars (a line every 25 epochs)")
   p.add_argument("--jobs", type=_positive_int, metavar="J",
                  help="training runs at once, each group of runs that share a compiled trainer in its own process "
-                      "(default: on a CPU one per group up to one per core, on a GPU 1: each process would take its "
-                      "own share of the GPU's memory)")
+                      "(default: on a CPU one per group, up to one more than the cores and as many as the available "
+                      "memory holds at 3.5 GB each; on a GPU 1: each process would take its own share of the GPU's "
+                      "memory)")
   p.add_argument("--resume", action="store_true",
                  help="continue in an existing --out: resume its runs from their checkpoints, redo the rest")
 
@@ -252,13 +253,14 @@ def run(args) -> int:
 
   configs = run_configs(scale)
   hw = hardware()
-  from eval.train_runs import default_jobs, train_runs, training_groups
-  jobs = args.jobs or default_jobs(len(training_groups(configs)))
+  from eval.train_runs import available_memory_bytes, default_jobs, train_runs, training_groups
+  memory = available_memory_bytes()
+  jobs = args.jobs or default_jobs(len(training_groups(configs)), memory)
   print(f"boxstep reproduce, scale {scale['name']} on {hw}:")
   print(json.dumps({k: v for k, v in scale.items() if k != "name"}, sort_keys=True))
   from boxstep_brax.provenance import stack_versions
   record = {"command": _command(args), "argv": sys.argv, "cwd": os.getcwd(), "scale": scale, "hardware": hw,
-            "versions": stack_versions(), "jobs": jobs,
+            "versions": stack_versions(), "jobs": jobs, "available_memory_bytes": memory,
             "devices": [str(d) for d in jax.devices()], "stage_wall_s": stages.seconds, "finished": False}
   if earlier is not None:
     # What the earlier invocations were, so the record says how the results came about.

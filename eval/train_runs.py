@@ -4,7 +4,8 @@ Runs are grouped by what their trainer compiles (`train.trainer.get_trainer`'s k
 another on one compiled trainer, in one process. Different groups share nothing compiled, so on a CPU they gain
 from running side by side: a trainer's compile (most of a quick-scale run's first two minutes) keeps one core busy
 and leaves the others idle, and a reproduce alone on 2 cores used 1.26 of them on average (2026-12-17, quick
-scale, one group at a time). On a GPU each process would take its own share of the card's memory: one job there.
+scale, one group at a time); so on a CPU there is one process more than the cores (`default_jobs`). On a GPU each
+process would take its own share of the card's memory: one job there.
 
 Ctrl-C reaches every process of the terminal's group: each run saves its last epoch (train.trainer), and this
 process, which passes a SIGTERM on to the workers in case the signal was for it alone, waits for them to do so
@@ -34,14 +35,38 @@ def training_groups(configs: dict) -> list[list]:
   return list(groups.values())
 
 
-def default_jobs(n_groups: int) -> int:
-  """On a CPU, a process per group up to one per core; on an accelerator, 1."""
+# Peak resident memory of one quick-scale training process, rounded up: 9.5 GB summed over 3 (2026-12-17,
+# `ps` every 2 s), 4.0 GB the largest of 3 (2026-12-19, /usr/bin/time); bench/RESULTS.md.
+PROCESS_MEMORY_BYTES = 3.5e9
+
+
+def default_jobs(n_groups: int, available_memory: float | None = None) -> int:
+  """On a CPU, a process per group up to one more than the cores, as many as `available_memory` (default: the
+  machine's available memory) holds at PROCESS_MEMORY_BYTES each; on an accelerator, 1.
+
+  One more than the cores: a training process leaves part of its cores idle (a compile runs on one core, a
+  quick-scale batch does not fill two), and on 2 cores the quick job's three groups took 15 min 38 s as three
+  processes against 24 min 31 s as two (2026-12-19, 177 % against 128 % of the cores; bench/RESULTS.md)."""
   import jax
 
   from boxstep_brax.provenance import usable_cores
   if jax.default_backend() != "cpu":
     return 1
-  return max(1, min(n_groups, usable_cores()))
+  if available_memory is None:
+    available_memory = available_memory_bytes()
+  by_memory = int(available_memory // PROCESS_MEMORY_BYTES) if available_memory else n_groups
+  return max(1, min(n_groups, usable_cores() + 1, by_memory))
+
+
+def available_memory_bytes() -> float | None:
+  """MemAvailable of /proc/meminfo (what can be allocated without swapping), or None where there is none."""
+  try:
+    for line in Path("/proc/meminfo").read_text().splitlines():
+      if line.startswith("MemAvailable:"):
+        return float(line.split()[1]) * 1024
+  except (OSError, ValueError, IndexError):
+    pass
+  return None
 
 
 def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool) -> None:

@@ -67,13 +67,15 @@ def test_table3_has_the_papers_four_columns_and_the_imitation_start(results):
 
 
 def test_reproduce_json_records_command_hardware_versions_scale_and_stage_times(results):
-  from boxstep_brax.provenance import stack_versions, usable_cores
+  from boxstep_brax.provenance import stack_versions
+  from eval.train_runs import default_jobs
   r = json.loads((results / "reproduce.json").read_text())
   assert r["finished"] is True
   assert r["command"].startswith("boxstep reproduce --scale test")
   assert r["hardware"] and r["devices"]
   assert r["versions"] == stack_versions() and r["versions"]["mujoco-mjx"]
-  assert r["jobs"] == min(2, usable_cores())  # the test scale's two compiled trainers, one process each
+  # The test scale's two compiled trainers, one process each as the cores and the memory it saw allow.
+  assert r["jobs"] == default_jobs(2, r["available_memory_bytes"]) and r["available_memory_bytes"] > 0
   assert r["scale"]["train"] == SCALES["test"]["train"]
   assert set(r["stage_wall_s"]) == {"plan", "train", "baselines", "evaluate", "table", "figures"}
   assert all(v >= 0 for v in r["stage_wall_s"].values())

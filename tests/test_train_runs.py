@@ -24,13 +24,20 @@ def test_runs_that_share_a_compiled_trainer_are_one_group():
       [("guided", 0), ("guided_imitation", 0), ("guided", 1), ("guided_imitation", 1)], [("unguided", 0), ("unguided", 1)]]
 
 
-def test_default_jobs_on_a_cpu_is_a_process_per_group_up_to_the_cores():
+def test_default_jobs_on_a_cpu_is_a_process_per_group_up_to_one_more_than_the_cores_as_memory_allows():
   from boxstep_brax.provenance import usable_cores
+  from eval.train_runs import PROCESS_MEMORY_BYTES, available_memory_bytes
   cores = usable_cores()
   assert cores <= (os.cpu_count() or 1)
-  assert default_jobs(1) == 1
-  assert default_jobs(3) == min(3, cores)
-  assert default_jobs(100) == cores
+  plenty = 1000 * PROCESS_MEMORY_BYTES
+  assert default_jobs(1, plenty) == 1
+  assert default_jobs(3, plenty) == min(3, cores + 1)
+  assert default_jobs(100, plenty) == cores + 1
+  # Memory for two processes: two, however many cores; for less than one: one.
+  assert default_jobs(100, 2.5 * PROCESS_MEMORY_BYTES) == min(2, cores + 1)
+  assert default_jobs(100, 0.5 * PROCESS_MEMORY_BYTES) == 1
+  memory = available_memory_bytes()  # this machine's (Linux): a positive number
+  assert memory is None or memory > 0
 
 
 def test_a_workers_failure_is_raised_in_the_main_process(tmp_path):
