@@ -4,7 +4,7 @@ Runs are grouped by what their trainer compiles (`train.trainer.get_trainer`'s k
 another on one compiled trainer, in one process. Different groups share nothing compiled, so on a CPU they gain
 from running side by side: a trainer's compile (most of a quick-scale run's first two minutes) keeps one core busy
 and leaves the others idle, and a reproduce alone on 2 cores used 1.26 of them on average (2026-12-17, quick
-scale, one group at a time); so on a CPU there is one process more than the cores (`default_jobs`). On a GPU each
+scale, one group at a time); so on a CPU there may be one process more than the cores (`default_jobs`). On a GPU each
 process would take its own share of the card's memory: one job there.
 
 Ctrl-C reaches every process of the terminal's group: each run saves its last epoch (train.trainer), and this
@@ -46,7 +46,8 @@ def default_jobs(n_groups: int, available_memory: float | None = None) -> int:
 
   One more than the cores: a training process leaves part of its cores idle (a compile runs on one core, a
   quick-scale batch does not fill two), and on 2 cores the quick job's three groups took 15 min 38 s as three
-  processes against 24 min 31 s as two (2026-12-19, 177 % against 128 % of the cores; bench/RESULTS.md)."""
+  processes against 24 min 31 s and 26 min 35 s as two (2026-12-19, 177 % of the cores against 128-142 %;
+  bench/RESULTS.md)."""
   import jax
 
   from boxstep_brax.provenance import usable_cores
