@@ -35,10 +35,6 @@ def check_json_target(path: str | os.PathLike) -> Path:
   return check_output_file(path, "--json", parent_must_exist=True)
 
 
-def write_json(path: Path, data: dict) -> None:
-  write_json_atomic(path, data)
-
-
 def format_report(r: dict) -> str:
   lines = [
       f"run {r['run']} ({r['mode']}), checkpoint {r['checkpoint']} = epoch {r['checkpoint_epoch']}",
@@ -95,6 +91,6 @@ def run(args) -> int:
                         plan_path=args.plan)
   print(format_report(result))
   if json_path is not None:
-    write_json(json_path, result)
+    write_json_atomic(json_path, result)
     print(f"json: {json_path}")
   return 0

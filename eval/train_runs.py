@@ -40,9 +40,10 @@ def training_groups(configs: dict) -> list[list]:
 PROCESS_MEMORY_BYTES = 3.5e9
 
 
-def default_jobs(n_groups: int, available_memory: float | None = None) -> int:
-  """On a CPU, a process per group up to one more than the cores, as many as `available_memory` (default: the
-  machine's available memory) holds at PROCESS_MEMORY_BYTES each; on an accelerator, 1.
+def default_jobs(n_groups: int, available_memory: float | None) -> int:
+  """On a CPU, a process per group up to one more than the cores, as many as `available_memory` (bytes, as
+  `available_memory_bytes` reads it; None: unknown, no limit) holds at PROCESS_MEMORY_BYTES each; on an
+  accelerator, 1.
 
   One more than the cores: a training process leaves part of its cores idle (a compile runs on one core, a
   quick-scale batch does not fill two), and on 2 cores the quick job's three groups took 15 min 38 s as three
@@ -53,8 +54,6 @@ def default_jobs(n_groups: int, available_memory: float | None = None) -> int:
   from boxstep_brax.provenance import usable_cores
   if jax.default_backend() != "cpu":
     return 1
-  if available_memory is None:
-    available_memory = available_memory_bytes()
   by_memory = int(available_memory // PROCESS_MEMORY_BYTES) if available_memory else n_groups
   return max(1, min(n_groups, usable_cores() + 1, by_memory))
 

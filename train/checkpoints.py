@@ -101,7 +101,7 @@ class RunDirectory:
       write_text_atomic(self.path / "config.json", config.to_json())
       save_plan(plan, self.path / "plan.npz")
       if init_from is not None:
-        (self.path / INIT_FROM).write_text(json.dumps(init_from, indent=2, sort_keys=True))
+        write_text_atomic(self.path / INIT_FROM, json.dumps(init_from, indent=2, sort_keys=True))
     ckpt = self.path / "checkpoints"
     self.latest = _manager(ckpt / LATEST, config.keep_checkpoints)
     self.best = _manager(ckpt / BEST, 1, best_metric=config.best_metric)
