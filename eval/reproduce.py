@@ -1,8 +1,9 @@
 """`boxstep reproduce [--scale quick|cpu|paper|test] [--seeds K] --out results/DIR`: Table 3 and Figures 2-4.
 
-Stages: plan (CMGMP) → train guided, unguided and guided from the imitation start (per seed) → the two
-tracking baselines → evaluate every run from the same G1 validation states → table3.md / table3.json, fig2-4
-PNGs, a video, reproduce.json.
+Stages: plan (CMGMP) → train guided, unguided and guided from the imitation start (per seed), and within the
+training, as soon as the first group of runs has trained, the two tracking baselines, and as each group has
+trained, the evaluation of its runs from the same G1 validation states → table3.md / table3.json, fig2-4 PNGs, a
+video, reproduce.json (whose stage_wall_s counts the baselines' and evaluations' seconds in train's as well).
 
 Table 3 gets a fifth column the paper does not have: guided training from the imitation start
 (train/imitation.py, the scale's `imitation` overrides), beside the paper's guided column, which starts from
@@ -17,7 +18,7 @@ random weights as the paper does.
   DIR/reproduce.json              the command, the scale preset, hardware, wall time per stage
 
 The runs train side by side on a CPU (`--jobs`, eval/train_runs.py): each group of runs that share a compiled
-trainer in a process of its own.
+trainer in a worker process of its own, while this process tracks and evaluates.
 
 `--resume` continues in an existing DIR: the plan is read from DIR/plan.npz, each run in DIR/runs/ continues
 from its latest checkpoint (`boxstep train --resume`; a finished run trains no more), a missing run is
@@ -29,6 +30,7 @@ scale's (each run's resume refuses a different config or plan).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import shlex
@@ -113,8 +115,23 @@ class Stages:
   def finish(self) -> None:
     if self._name is not None:
       self.seconds[self._name] = round(time.perf_counter() - self._t0, 2)
-      print(f"      done in {self.seconds[self._name]:.1f} s", flush=True)
+      print(f"      {self._name} done in {self.seconds[self._name]:.1f} s", flush=True)
       self._name = None
+
+  @contextlib.contextmanager
+  def inside(self, name: str, what: str):
+    """A stage run within the current one, perhaps in several parts (the baselines and the evaluations, while
+    runs train on): numbered when its first part starts, its seconds summed over its parts (and counted in the
+    current stage's too)."""
+    if name not in self.seconds:
+      self.n += 1
+      self.seconds[name] = 0.0
+      print(f"[{self.n}/{self.total}] {what}", flush=True)
+    t0 = time.perf_counter()
+    try:
+      yield
+    finally:
+      self.seconds[name] = round(self.seconds[name] + time.perf_counter() - t0, 2)
 
 
 def mean_std(values) -> dict:
@@ -261,7 +278,8 @@ def run(args) -> int:
   from boxstep_brax.provenance import stack_versions
   record = {"command": _command(args), "argv": sys.argv, "cwd": os.getcwd(), "scale": scale, "hardware": hw,
             "versions": stack_versions(), "jobs": jobs, "available_memory_bytes": memory,
-            "devices": [str(d) for d in jax.devices()], "stage_wall_s": stages.seconds, "finished": False}
+            "devices": [str(d) for d in jax.devices()], "stage_wall_s": stages.seconds,
+            "stages_inside_train": ["baselines", "evaluate"], "finished": False}
   if earlier is not None:
     # What the earlier invocations were, so the record says how the results came about.
     record["earlier"] = earlier.get("earlier", []) + [{k: earlier.get(k) for k in ("command", "hardware",
@@ -289,50 +307,58 @@ def run(args) -> int:
         f"{int(plan.relocation.sum())} relocations -> "
         f"{out / 'plan.npz'}")
 
-  # 2. Training.
+  # 2. Training, and within it 3. the baselines and 4. the evaluations.
   stages.start("train", f"training {len(configs)} runs ({scale['seeds']} seed(s) × guided, unguided, guided "
                f"from the imitation start), "
                f"|B|={scale['train']['batch_size']}, N={scale['train']['horizon']}, "
                f"{scale['train']['epochs']} epochs each (from the imitation start: "
                f"{configs['guided_imitation', 0].epochs})")
   run_dirs = {key: out / "runs" / f"{key[0]}_s{key[1]}" for key in configs}
-  groups = [[(key[0], configs[key], run_dirs[key]) for key in group] for group in training_groups(configs)]
+  group_keys = training_groups(configs)
+  groups = [[(key[0], configs[key], run_dirs[key]) for key in group] for group in group_keys]
   print(f"      {len(groups)} compiled trainer(s), {min(jobs, len(groups))} process(es) at once", flush=True)
-  train_runs(plan, groups, jobs, args.no_progress)
-  from train.checkpoints import read_metrics
-  # Each run's whole log, the epochs of earlier invocations included.
-  histories = {kind: [read_metrics(run_dirs[kind, seed]) for seed in range(scale["seeds"])] for kind, _ in KINDS}
-
-  # 3. Baselines.
-  stages.start("baselines", "tracking the plan with PD position control, with and without relocation")
   from eval.baselines import PDGains, baseline_metrics, run_baselines
-  physics = {"solver_iterations": configs["guided", 0].solver_iterations, "float64": configs["guided", 0].float64}
-  gains = PDGains()
-  tracks = run_baselines(plan, **physics, settle_steps=scale["baseline"]["settle_steps"], gains=gains)
-  baselines = {}
-  for name, key in (("relocation", "cmgmp_relocation"), ("no_relocation", "cmgmp_no_relocation")):
-    baselines[key] = baseline_metrics(tracks[name], plan.task)
-    print(f"      {name}: final box position error {baselines[key]['position_error_mean']:.4f} m")
-  _write_json(out / "baselines.json", {"gains": gains.__dict__, **physics, **scale["baseline"], **baselines})
-
-  # 4. Evaluation.
-  stages.start("evaluate", f"evaluating every run's best checkpoint on {scale['eval']['episodes']} G1 episodes "
-               f"of {scale['eval']['horizon']} control steps")
   from eval.evaluate import evaluate_policy, run_report
   from train.checkpoints import load_policy
+  physics = {"solver_iterations": configs["guided", 0].solver_iterations, "float64": configs["guided", 0].float64}
+  gains = PDGains()
+  tracks, baselines, evaluated, trajectories = {}, {}, {}, {}
   (out / "eval").mkdir(exist_ok=True)
-  evals = {kind: [] for kind, _ in KINDS}
-  trajectories = {}
-  for (kind, seed), run_dir in run_dirs.items():
+
+  def track_the_plan():
+    tracks.update(run_baselines(plan, **physics, settle_steps=scale["baseline"]["settle_steps"], gains=gains))
+    for name, key in (("relocation", "cmgmp_relocation"), ("no_relocation", "cmgmp_no_relocation")):
+      baselines[key] = baseline_metrics(tracks[name], plan.task)
+      print(f"      {name}: final box position error {baselines[key]['position_error_mean']:.4f} m", flush=True)
+    _write_json(out / "baselines.json", {"gains": gains.__dict__, **physics, **scale["baseline"], **baselines})
+
+  def evaluate_run(kind, seed):
+    run_dir = run_dirs[kind, seed]
     params, normalizer, config, _, epoch = load_policy(run_dir, "best")
     metrics, x0, traj = evaluate_policy(params, normalizer, config, plan, **scale["eval"])
     metrics = run_report(run_dir, "best", epoch, config, metrics, x0)
     _write_json(out / "eval" / f"{kind}_s{seed}.json", metrics)
-    evals[kind].append(metrics)
-    trajectories[kind, seed] = traj
+    evaluated[kind, seed], trajectories[kind, seed] = metrics, traj
     at = "the imitation start" if epoch < 0 else f"epoch {epoch}"
     print(f"      {kind} seed {seed} ({at}): error {metrics['position_error_mean']:.4f} ± "
-          f"{metrics['position_error_std']:.4f} m over episodes, success {100 * metrics['success_rate']:.0f} %")
+          f"{metrics['position_error_std']:.4f} m over episodes, success {100 * metrics['success_rate']:.0f} %",
+          flush=True)
+
+  def on_trained(position):
+    if not baselines:
+      with stages.inside("baselines", "tracking the plan with PD position control, with and without relocation"):
+        track_the_plan()
+    with stages.inside("evaluate", f"evaluating each run's best checkpoint, as its training ends, on "
+                                   f"{scale['eval']['episodes']} G1 episodes of {scale['eval']['horizon']} "
+                                   f"control steps"):
+      for key in group_keys[position]:
+        evaluate_run(*key)
+
+  train_runs(plan, groups, jobs, args.no_progress, on_trained)
+  from train.checkpoints import read_metrics
+  # Each run's whole log, the epochs of earlier invocations included.
+  histories = {kind: [read_metrics(run_dirs[kind, seed]) for seed in range(scale["seeds"])] for kind, _ in KINDS}
+  evals = {kind: [evaluated[kind, seed] for seed in range(scale["seeds"])] for kind, _ in KINDS}
 
   # 5. Table 3.
   stages.start("table", "Table 3")

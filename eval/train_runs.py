@@ -1,11 +1,17 @@
-"""Training a reproduce's runs, several at once: one group of runs in this process, the others in worker processes.
+"""Training a reproduce's runs, several at once: each group of runs in a worker process, while this process
+evaluates the groups that have trained (reproduce's `on_trained`).
 
 Runs are grouped by what their trainer compiles (`train.trainer.get_trainer`'s key): a group trains one run after
 another on one compiled trainer, in one process. Different groups share nothing compiled, so on a CPU they gain
 from running side by side: a trainer's compile (most of a quick-scale run's first two minutes) keeps one core busy
 and leaves the others idle, and a reproduce alone on 2 cores used 1.26 of them on average (2026-12-17, quick
 scale, one group at a time); so on a CPU there may be one process more than the cores (`default_jobs`). On a GPU each
-process would take its own share of the card's memory: one job there.
+process would take its own share of the card's memory: one job there, in this process.
+
+This process trains nothing itself when there are workers: a group's runs are evaluated here as soon as it has
+trained, and the tracking baselines with the first, while the others train on. On the quick job the imitation
+run trains ~160 s longer than the other two, and the baselines and evaluations (~65 s, mostly compiles) fit in
+that time on the cores the finished workers left (2026-12-20; bench/RESULTS.md).
 
 Ctrl-C reaches every process of the terminal's group: each run saves its last epoch (train.trainer), and this
 process, which passes a SIGTERM on to the workers in case the signal was for it alone, waits for them to do so
@@ -69,39 +75,45 @@ def available_memory_bytes() -> float | None:
   return None
 
 
-def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool) -> None:
-  """Trains every run of `runs` (groups of (label, config, run_dir)), `jobs` groups at a time (this process
-  takes one, jobs − 1 worker processes the others). A run that fails does not stop the others; the first failure
-  is raised when all have stopped, a worker process that died as a BoxstepError."""
+def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool, on_trained=None) -> None:
+  """Trains every run of `runs` (groups of (label, config, run_dir)), `jobs` groups at a time: in this process
+  when jobs is 1, else each group in a worker process while this one waits. `on_trained(i)` is called in this
+  process as soon as group i has trained: with workers, while the other groups train on (reproduce evaluates a
+  group's runs then, off the critical path). A run that fails does not stop the others' training (their
+  `on_trained` is skipped from then on); the first failure is raised when all have stopped, a worker process that
+  died as a BoxstepError. An error of `on_trained` stops the workers, each run saved, and is raised."""
+  trained = on_trained or (lambda position: None)
   if jobs <= 1 or len(runs) <= 1:
     for position, group in enumerate(runs):
       train_group(plan, group, no_progress, position)
+      trained(position)
     return
   todo = deque(enumerate(runs))
   failures: list[BaseException] = []
-  running: set = set()
+  running: dict = {}  # future -> its group's position
+  finished: deque = deque()  # positions trained whose on_trained is still to come
   context = multiprocessing.get_context("spawn")  # JAX's threads do not survive a fork
-  workers = min(jobs, len(runs)) - 1
+  workers = min(jobs, len(runs))
   others = set(multiprocessing.active_children())  # child processes of the caller's, not this pool's
   with ProcessPoolExecutor(workers, mp_context=context, initializer=_worker_init) as pool:
     try:
-      while todo or running:
+      while todo or running or finished:
         # Groups are handed out one at a time, when a worker is free: a queued group could not be taken back.
+        # A free worker gets its next group before the callbacks, which can take a while.
         while todo and len(running) < workers:
           position, group = todo.popleft()
-          running.add(pool.submit(train_group, plan, group, no_progress, position))
-        if todo:
-          position, group = todo.popleft()
-          try:
-            train_group(plan, group, no_progress, position)
-          except BoxstepError as e:
-            failures.append(e)
-        else:
-          wait(running, return_when=FIRST_COMPLETED)
+          running[pool.submit(train_group, plan, group, no_progress, position)] = position
+        if finished:
+          trained(finished.popleft())
+          continue
+        wait(running, return_when=FIRST_COMPLETED)
         for future in [f for f in running if f.done()]:
-          running.remove(future)
+          position = running.pop(future)
           if future.exception() is not None:
             failures.append(future.exception())
+            finished.clear()
+          elif not failures:
+            finished.append(position)
     except BaseException as e:
       # A Ctrl-C in a terminal reached the workers too; a signal to this process alone, or an error of its own,
       # did not. SIGTERM is a first Ctrl-C to a training worker however often it comes (train.trainer): wait

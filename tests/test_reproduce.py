@@ -127,10 +127,10 @@ def test_resume_refuses_another_task_and_a_bad_task_file(results, tmp_path, caps
   assert sorted((p, p.stat().st_mtime_ns) for p in out.rglob("*")) == before
 
 
-def test_sigterm_to_a_reproduce_stops_its_worker_too_each_run_saved(results, tmp_path, private_cache_env):
-  # Two trainers at the test scale: the main process trains the unguided run, a worker process the guided one
-  # (after `results`: the compilation cache holds both trainers). The SIGTERM goes to the main process alone (as
-  # `kill` or `timeout` sends it): it must stop the worker as well, each run with its last logged epoch
+def test_sigterm_to_a_reproduce_stops_its_workers_too_each_run_saved(results, tmp_path, private_cache_env):
+  # Two trainers at the test scale, each in a worker process (after `results`: the compilation cache holds both
+  # trainers). The SIGTERM goes to the main process alone (as `kill` or `timeout` sends it): it must stop the
+  # workers as well, each run with its last logged epoch
   # checkpointed, and leave no process training on.
   out = tmp_path / "results"
   proc = subprocess.Popen([sys.executable, "-m", "boxstep.cli", "reproduce", "--scale", "test", "--jobs", "2",

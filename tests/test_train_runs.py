@@ -41,10 +41,11 @@ def test_default_jobs_on_a_cpu_is_a_process_per_group_up_to_one_more_than_the_co
 
 
 def test_a_workers_failure_is_raised_in_the_main_process(tmp_path):
-  # The worker takes the first group, this process the second (empty) one: the error can only come from the worker.
   config = TrainConfig(batch_size=4, horizon=4, epochs=2)
+  called = []
   with pytest.raises(BoxstepError, match="a plan is needed"):
-    train_runs(None, [[("guided", config, tmp_path / "a")], []], jobs=2, no_progress=True)
+    train_runs(None, [[("guided", config, tmp_path / "a")], []], jobs=2, no_progress=True, on_trained=called.append)
+  assert 0 not in called  # the failed group is not handed on (the empty one may be, if it ended first)
 
 
 def test_a_worker_that_dies_is_one_line_with_resume(tmp_path):
@@ -64,22 +65,39 @@ def test_a_worker_that_dies_is_one_line_with_resume(tmp_path):
     killer.cancel()
 
 
-def test_an_error_of_the_main_process_stops_its_workers_and_no_other_child(tmp_path):
+def test_on_trained_runs_here_while_the_others_train_and_its_error_stops_them_and_no_other_child(tmp_path):
   import multiprocessing
+  import os
   import time
 
   from plans import step_plan
 
-  # The worker takes the first group; this process fails at once on its own (None is no config).
+  # A worker trains the first group; the second, empty, has trained at once, and its on_trained comes in this
+  # process while the first still builds its trainer, then fails (as an evaluation of reproduce's could).
   bystander = multiprocessing.get_context("spawn").Process(target=time.sleep, args=(120,))
   bystander.start()
+  seen = []
+
+  def on_trained(position):
+    seen.append((position, os.getpid(), len(multiprocessing.active_children()),
+                 (tmp_path / "a" / "metrics.jsonl").exists()))
+    raise RuntimeError("evaluation failed")
+
   try:
     config = TrainConfig(batch_size=4, horizon=4, epochs=2)
-    with pytest.raises(AttributeError):
-      train_runs(step_plan(), [[("guided", config, tmp_path / "a")], [("guided", None, tmp_path / "b")]], jobs=2,
-                 no_progress=True)
+    with pytest.raises(RuntimeError, match="evaluation failed"):
+      train_runs(step_plan(), [[("guided", config, tmp_path / "a")], []], jobs=2, no_progress=True,
+                 on_trained=on_trained)
+    # Both workers alive beside the bystander (the pool starts them together), the first group not yet trained.
+    assert seen == [(1, os.getpid(), 3, False)]
     assert bystander.is_alive(), "a child process that the pool did not start was stopped"
     assert multiprocessing.active_children() == [bystander]
     assert not (tmp_path / "a" / "metrics.jsonl").exists(), "the worker trained on after the main process failed"
   finally:
     bystander.kill()
+
+
+def test_on_trained_follows_each_group_in_one_process(tmp_path):
+  called = []
+  train_runs(None, [[], []], jobs=1, no_progress=True, on_trained=called.append)
+  assert called == [0, 1]
