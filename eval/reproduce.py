@@ -54,7 +54,7 @@ KINDS = (("guided", "guided"), ("unguided", "unguided"), ("guided_imitation", "g
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
   p.add_argument("--scale", default="quick", choices=list(SCALES),
-                 help="preset: test (CI smoke test, ~4 min), quick (CPU, ~14 min on 2 cores), cpu (CPU, ~2 h), "
+                 help="preset: test (CI smoke test, ~4 min), quick (CPU, ~13 min on 2 cores), cpu (CPU, ~2 h), "
                       "paper (GPU); default quick")
   p.add_argument("--seeds", type=int, help="training seeds per mode (default: the scale's)")
   p.add_argument("--task", metavar="JSON", help="task spec as a JSON file, planned for, trained and evaluated on "

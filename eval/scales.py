@@ -20,7 +20,8 @@ evaluation settings. Seeds default to `seeds`; `--seeds K` replaces it.
          idle cores (2026-12-15, with dagger_stride = 8 and the validation rollouts): 10.0 min in all, 9.0 of
          them training; 12.6 min on 2026-12-16 with remat_steps on, on a slower day (13.1 min without); 20.7 min
          on 2026-12-17 with the fifth column below, 16.9 min with its smaller quick version; on 2026-12-19's
-         AMD EPYC, about 2× slower per core, 24.5 and 26.6 min in two processes, 15.6 min in three (bench/RESULTS.md).
+         AMD EPYC, about 2× slower per core, 24.5 and 26.6 min in two processes, 15.6 min in three;
+         12.3 and 13.4 min on 2026-12-20 with the evaluations during the training, 13.2 min without (bench/RESULTS.md).
          dagger_stride = 8: a DAgger batch of 32 states spans 256 control steps (5 s), so that DAgger reaches
          the states past the riser (train/reset.py).
 - cpu:   the same batches, 3000 epochs. Measured (2026-12-15, 2 cores): guided 76 min of training on cores

@@ -9,9 +9,10 @@ scale, one group at a time); so on a CPU there may be one process more than the 
 process would take its own share of the card's memory: one job there, in this process.
 
 This process trains nothing itself when there are workers: a group's runs are evaluated here as soon as it has
-trained, and the tracking baselines with the first, while the others train on. On the quick job the imitation
-run trains ~160 s longer than the other two, and the baselines and evaluations (~65 s, mostly compiles) fit in
-that time on the cores the finished workers left (2026-12-20; bench/RESULTS.md).
+trained, and the tracking baselines with the first, while the others train on. In the quick job the imitation
+run trains 121-146 s longer than the other two, and the baselines and evaluations (67-69 s, mostly compiles) fit
+in that time, on the cores the finished workers left: on 2 cores the job ended 54 s sooner than with them after
+the training, whose end did not move (2026-12-20; bench/RESULTS.md).
 
 Ctrl-C reaches every process of the terminal's group: each run saves its last epoch (train.trainer), and this
 process, which passes a SIGTERM on to the workers in case the signal was for it alone, waits for them to do so
