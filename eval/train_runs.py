@@ -17,14 +17,17 @@ the training, whose end did not move (2026-12-20; bench/RESULTS.md).
 Ctrl-C reaches every process of the terminal's group: each run saves its last epoch (train.trainer), and this
 process, which passes a SIGTERM on to the workers in case the signal was for it alone, waits for them to do so
 before it reports the interruption, so `--resume` loses nothing. A worker whose main process dies is sent a
-SIGTERM (Linux) and saves likewise.
+SIGTERM (Linux), saves likewise and exits.
 """
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
+import os
 import signal
 import sys
+import threading
 from collections import deque
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -83,7 +86,11 @@ def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool, on_t
   group's runs then, off the critical path). A run that fails does not stop the others' training (their
   `on_trained` is skipped from then on); the first failure is raised when all have stopped, a worker process that
   died as a BoxstepError. An error of `on_trained` stops the workers, each run saved, and is raised."""
-  trained = on_trained or (lambda position: None)
+  with _sigterm_as_ctrl_c():
+    _train_runs(plan, runs, jobs, no_progress, on_trained or (lambda position: None))
+
+
+def _train_runs(plan, runs, jobs, no_progress, trained) -> None:
   if jobs <= 1 or len(runs) <= 1:
     for position, group in enumerate(runs):
       train_group(plan, group, no_progress, position)
@@ -132,6 +139,21 @@ def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool, on_t
     raise _reportable(failures[0])
 
 
+@contextlib.contextmanager
+def _sigterm_as_ctrl_c():
+  """A SIGTERM to this process (`kill`, `timeout`) is a Ctrl-C while it trains or waits on its workers: it stops
+  them and waits while each saves its run (train_runs). The default would end this process at once, and the workers
+  after it, each on its own (_worker_init). Only the main thread can take signals: elsewhere nothing changes."""
+  if threading.current_thread() is not threading.main_thread():
+    yield
+    return
+  previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
+  try:
+    yield
+  finally:
+    signal.signal(signal.SIGTERM, previous)
+
+
 def _reportable(e: BaseException) -> BaseException:
   """`e`, or for a worker process that died a BoxstepError (the pool's own text is the same whatever killed it)."""
   if not isinstance(e, BrokenProcessPool):
@@ -147,6 +169,12 @@ def train_group(plan, group: list[tuple], no_progress: bool, position: int = 0) 
   try:
     for label, config, run_dir in group:
       train_one(plan, config, run_dir, no_progress, label, position)
+  except KeyboardInterrupt:
+    if in_worker and not multiprocessing.parent_process().is_alive():
+      # The main process died (the SIGTERM of _worker_init) and the run is saved. A pool worker would wait for its
+      # next group from it for ever.
+      os._exit(130)
+    raise
   finally:
     if in_worker:
       signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -156,7 +184,7 @@ def _worker_init() -> None:
   signal.signal(signal.SIGINT, signal.SIG_IGN)
   if sys.platform.startswith("linux"):
     # A SIGTERM when the main process dies however it dies (SIGKILL too): the worker saves its run's last epoch
-    # and stops, instead of training on for no one.
+    # and exits (train_group), instead of training on for no one; an idle worker just ends.
     import ctypes
     PR_SET_PDEATHSIG = 1
     ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)

@@ -1,8 +1,9 @@
 """Crash safety: a training run killed with SIGKILL at a random moment resumes to the uninterrupted result; an
-interrupted run (SIGINT) saves its last epoch. (An interrupted reproduce with a worker process:
-tests/test_reproduce.py.)"""
+interrupted run (SIGINT) saves its last epoch; a training worker process whose main process is killed saves its run
+and exits. (An interrupted reproduce with worker processes: tests/test_reproduce.py.)"""
 
 import json
+import os
 import random
 import signal
 import subprocess
@@ -84,3 +85,50 @@ def test_sigint_saves_a_checkpoint_and_exits_cleanly(reference, tmp_path, privat
   assert "checkpoint saved" in err and "--resume" in err
   assert checkpoints.checkpoint_steps(out)["latest"]
 
+
+
+# A main process of eval/train_runs.py: one worker trains the run, another takes the empty group and idles.
+_TRAIN_RUNS = """
+import sys
+from pathlib import Path
+from boxstep_brax.plan import load_plan
+from eval.train_runs import train_runs
+from train.config import TrainConfig
+config = TrainConfig(**{**%r, "epochs": 100000})
+train_runs(load_plan(sys.argv[1]), [[("guided", config, Path(sys.argv[2]))], []], jobs=2, no_progress=True)
+"""
+
+
+def _children(pid: int) -> set[int]:
+  return {int(c) for c in open(f"/proc/{pid}/task/{pid}/children").read().split()}
+
+
+def _running(pid: int) -> bool:
+  try:
+    return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"
+  except FileNotFoundError:
+    return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the workers' death signal is Linux's prctl")
+def test_a_worker_whose_main_process_is_killed_saves_its_run_and_exits(reference, tmp_path, private_cache_env):
+  _, plan_file, _ = reference
+  out = tmp_path / "run"
+  proc = subprocess.Popen([sys.executable, "-c", _TRAIN_RUNS % SETTINGS, str(plan_file), str(out)], cwd=ROOT,
+                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=private_cache_env)
+  try:
+    wait_for_a_checkpoint(proc, out)
+    children = _children(proc.pid)
+  finally:
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+  assert len(children) >= 2  # the two workers (and the resource tracker)
+  deadline = time.time() + 120
+  while any(_running(c) for c in children) and time.time() < deadline:
+    time.sleep(0.2)
+  left = [c for c in children if _running(c)]
+  for c in left:
+    os.kill(c, signal.SIGKILL)
+  assert not left, "a worker lived on after its main process was killed"
+  epochs = [json.loads(line)["epoch"] for line in (out / "metrics.jsonl").read_text().splitlines()]
+  assert checkpoints.checkpoint_steps(out)["latest"][-1] == epochs[-1]  # its last logged epoch, saved
