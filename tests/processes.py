@@ -28,7 +28,8 @@ def boxstep_in_a_new_process(*args: str, timeout: float = 1200) -> subprocess.Co
   trainer's validation functions (a script in notebook 02's order), extra copies of jnp's `_where` and
   `remainder`; each lowered first in its process, or after `jax.clear_caches()` (as the notebooks do before
   each mode), the text is the same. In CI the cache entries agree: a CLI
-  run, `boxstep reproduce`'s pool worker and its main process write and find the same keys.
+  run and `boxstep reproduce`'s pool workers (and its main process, when it trained a group before 2026-12-20)
+  write and find the same keys.
   """
   proc = subprocess.run([sys.executable, "-m", "boxstep.cli", *args], cwd=ROOT, capture_output=True, text=True,
                         timeout=timeout)
