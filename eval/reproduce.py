@@ -67,8 +67,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
   p.add_argument("--jobs", type=_positive_int, metavar="J",
                  help="training runs at once, each group of runs that share a compiled trainer in its own process "
                       "(default: on a CPU one per group, up to one more than the cores and as many as the available "
-                      "memory holds at 3.5 GB each; on a GPU 1: each process would take its own share of the GPU's "
-                      "memory)")
+                      "memory holds at 3.5 GB each beside 1.5 GB for this process; on a GPU 1: each process would "
+                      "take its own share of the GPU's memory)")
   p.add_argument("--resume", action="store_true",
                  help="continue in an existing --out: resume its runs from their checkpoints, redo the rest")
 

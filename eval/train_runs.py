@@ -48,12 +48,15 @@ def training_groups(configs: dict) -> list[list]:
 # Peak resident memory of one quick-scale training process, rounded up: 9.5 GB summed over 3 (2026-12-17,
 # `ps` every 2 s), 4.0 GB the largest of 3 (2026-12-19, /usr/bin/time); bench/RESULTS.md.
 PROCESS_MEMORY_BYTES = 3.5e9
+# The main process beside its workers (the baselines and the evaluations): 1.25 GB peak on the quick scale's,
+# rounded up (2026-12-20, VmHWM after the baselines and three evaluations as reproduce runs them).
+MAIN_PROCESS_BYTES = 1.5e9
 
 
 def default_jobs(n_groups: int, available_memory: float | None) -> int:
   """On a CPU, a process per group up to one more than the cores, as many as `available_memory` (bytes, as
-  `available_memory_bytes` reads it; None: unknown, no limit) holds at PROCESS_MEMORY_BYTES each; on an
-  accelerator, 1.
+  `available_memory_bytes` reads it; None: unknown, no limit) holds at PROCESS_MEMORY_BYTES each beside the main
+  process's MAIN_PROCESS_BYTES (one job: the main process trains, no workers); on an accelerator, 1.
 
   One more than the cores: a training process leaves part of its cores idle (a compile runs on one core, a
   quick-scale batch does not fill two), and on 2 cores the quick job's three groups took 15 min 38 s as three
@@ -64,7 +67,9 @@ def default_jobs(n_groups: int, available_memory: float | None) -> int:
   from boxstep_brax.provenance import usable_cores
   if jax.default_backend() != "cpu":
     return 1
-  by_memory = int(available_memory // PROCESS_MEMORY_BYTES) if available_memory else n_groups
+  by_memory = n_groups
+  if available_memory:
+    by_memory = int((available_memory - MAIN_PROCESS_BYTES) // PROCESS_MEMORY_BYTES)
   return max(1, min(n_groups, usable_cores() + 1, by_memory))
 
 

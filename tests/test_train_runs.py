@@ -26,15 +26,17 @@ def test_runs_that_share_a_compiled_trainer_are_one_group():
 
 def test_default_jobs_on_a_cpu_is_a_process_per_group_up_to_one_more_than_the_cores_as_memory_allows():
   from boxstep_brax.provenance import usable_cores
-  from eval.train_runs import PROCESS_MEMORY_BYTES, available_memory_bytes
+  from eval.train_runs import MAIN_PROCESS_BYTES, PROCESS_MEMORY_BYTES, available_memory_bytes
   cores = usable_cores()
   assert cores <= (os.cpu_count() or 1)
   plenty = 1000 * PROCESS_MEMORY_BYTES
   assert default_jobs(1, plenty) == 1
   assert default_jobs(3, plenty) == min(3, cores + 1)
   assert default_jobs(100, plenty) == cores + 1
-  # Memory for two processes: two, however many cores; for less than one: one.
-  assert default_jobs(100, 2.5 * PROCESS_MEMORY_BYTES) == min(2, cores + 1)
+  # Memory for two workers and the main process beside them: two, however many cores; for two workers alone,
+  # one (the main process trains); for less than one: one.
+  assert default_jobs(100, 2 * PROCESS_MEMORY_BYTES + MAIN_PROCESS_BYTES) == min(2, cores + 1)
+  assert default_jobs(100, 2 * PROCESS_MEMORY_BYTES) == 1
   assert default_jobs(100, 0.5 * PROCESS_MEMORY_BYTES) == 1
   memory = available_memory_bytes()  # this machine's (Linux): a positive number
   assert memory is None or memory > 0
