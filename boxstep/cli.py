@@ -4,15 +4,20 @@ Each sub-command lives next to the code it drives (`boxstep_brax.cli`, `planners
 `add_parser(subparsers)` and `run(args) -> int`. Modules are imported only when their command runs, so
 `boxstep --help` is quick and a broken optional layer cannot break the others.
 
-User errors (`BoxstepError`) print one line and exit 2; `--debug` shows the traceback instead.
+User errors (`BoxstepError`) print one line and exit 2; `--debug` shows the traceback instead. A SIGTERM (`kill`,
+`timeout`, a scheduler) is a Ctrl-C: the command stops as it would on one (a training run saves its last epoch,
+a reproduce waits while its worker processes do) and exits 130.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
+import signal
 import sys
+import threading
 
 # (command, module, one-line help)
 COMMANDS = [
@@ -58,7 +63,8 @@ def main(argv: list[str] | None = None) -> int:
   module = importlib.import_module(args._module)
   from boxstep_brax.errors import BoxstepError
   try:
-    return int(module.run(args) or 0)
+    with _sigterm_as_ctrl_c():
+      return int(module.run(args) or 0)
   except BoxstepError as e:
     if args.debug:
       raise
@@ -68,6 +74,20 @@ def main(argv: list[str] | None = None) -> int:
     # A bare KeyboardInterrupt (a second Ctrl-C in the middle of an epoch) has an empty message.
     print(f"boxstep {args.command}: {str(e) or 'interrupted'}", file=sys.stderr)
     return 130
+
+
+@contextlib.contextmanager
+def _sigterm_as_ctrl_c():
+  """SIGTERM raises KeyboardInterrupt while the command runs (train.trainer's own handler defers it to the end of
+  an epoch while it trains). Only the main thread can take signals: elsewhere nothing changes."""
+  if threading.current_thread() is not threading.main_thread():
+    yield
+    return
+  previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
+  try:
+    yield
+  finally:
+    signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -15,19 +15,18 @@ in that time, on the cores the finished workers left: on 2 cores the job ended 5
 the training, whose end did not move (2026-12-20; bench/RESULTS.md).
 
 Ctrl-C reaches every process of the terminal's group: each run saves its last epoch (train.trainer), and this
-process, which passes a SIGTERM on to the workers in case the signal was for it alone, waits for them to do so
+process, which passes a SIGTERM on to the workers in case the signal was for it alone (`boxstep` makes a SIGTERM
+a Ctrl-C, boxstep/cli.py), waits for them to do so
 before it reports the interruption, so `--resume` loses nothing. A worker whose main process dies is sent a
 SIGTERM (Linux), saves likewise and exits.
 """
 
 from __future__ import annotations
 
-import contextlib
 import multiprocessing
 import os
 import signal
 import sys
-import threading
 from collections import deque
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -91,11 +90,7 @@ def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool, on_t
   group's runs then, off the critical path). A run that fails does not stop the others' training (their
   `on_trained` is skipped from then on); the first failure is raised when all have stopped, a worker process that
   died as a BoxstepError. An error of `on_trained` stops the workers, each run saved, and is raised."""
-  with _sigterm_as_ctrl_c():
-    _train_runs(plan, runs, jobs, no_progress, on_trained or (lambda position: None))
-
-
-def _train_runs(plan, runs, jobs, no_progress, trained) -> None:
+  trained = on_trained or (lambda position: None)
   if jobs <= 1 or len(runs) <= 1:
     for position, group in enumerate(runs):
       train_group(plan, group, no_progress, position)
@@ -142,21 +137,6 @@ def _train_runs(plan, runs, jobs, no_progress, trained) -> None:
     raise KeyboardInterrupt(str(interrupted[0]))
   if failures:
     raise _reportable(failures[0])
-
-
-@contextlib.contextmanager
-def _sigterm_as_ctrl_c():
-  """A SIGTERM to this process (`kill`, `timeout`) is a Ctrl-C while it trains or waits on its workers: it stops
-  them and waits while each saves its run (train_runs). The default would end this process at once, and the workers
-  after it, each on its own (_worker_init). Only the main thread can take signals: elsewhere nothing changes."""
-  if threading.current_thread() is not threading.main_thread():
-    yield
-    return
-  previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
-  try:
-    yield
-  finally:
-    signal.signal(signal.SIGTERM, previous)
 
 
 def _reportable(e: BaseException) -> BaseException:

@@ -130,8 +130,7 @@ def test_resume_refuses_another_task_and_a_bad_task_file(results, tmp_path, caps
 def test_sigterm_to_a_reproduce_stops_its_workers_too_each_run_saved(results, tmp_path, private_cache_env):
   # Two trainers at the test scale, each in a worker process (after `results`: the compilation cache holds both
   # trainers). The SIGTERM goes to the main process alone (as `kill` or `timeout` sends it): it must stop the
-  # workers as well, each run with its last logged epoch
-  # checkpointed, and leave no process training on.
+  # workers as well, each run with its last logged epoch checkpointed, and leave no process training on.
   out = tmp_path / "results"
   proc = subprocess.Popen([sys.executable, "-m", "boxstep.cli", "reproduce", "--scale", "test", "--jobs", "2",
                            "--set", "epochs=100000", "--set", "checkpoint_every=1", "--out", str(out),

@@ -90,7 +90,8 @@ def test_on_trained_runs_here_while_the_others_train_and_its_error_stops_them_an
     with pytest.raises(RuntimeError, match="evaluation failed"):
       train_runs(step_plan(), [[("guided", config, tmp_path / "a")], []], jobs=2, no_progress=True,
                  on_trained=on_trained)
-    # Both workers alive beside the bystander (the pool starts them together), the first group not yet trained.
+    # Both workers alive beside the bystander (the pool starts one per group handed out), the first group not yet
+    # trained.
     assert seen == [(1, os.getpid(), 3, False)]
     assert bystander.is_alive(), "a child process that the pool did not start was stopped"
     assert multiprocessing.active_children() == [bystander]
