@@ -87,7 +87,7 @@ def final_states_fn(plan, solver_iterations: int, make_policy, horizon: int):
   def rollout(params, x0):
     policy = make_policy(params, deterministic=True)
     key = jax.random.PRNGKey(0)  # unused by a deterministic policy
-    return run_policy(env, lambda obs: policy(obs, key)[0], env.reset_to(x0), horizon).obs
+    return run_policy(env, lambda obs: policy(obs, key)[0], env.reset_to(x0, forward=False), horizon).obs
 
   return jax.jit(jax.vmap(rollout, in_axes=(None, 0)))
 

@@ -103,7 +103,7 @@ def bench_one(plan, repeats, epochs, *, batch, horizon, float64, dagger_rollouts
         return s, jp.sum((s.obs[:2] - goal) ** 2) + 0.1 * jp.sum(s.obs[6:] ** 2)
       if remat_steps:
         body = jax.checkpoint(body, prevent_cse=False)
-      return jp.mean(jax.lax.scan(body, env.reset_to(x0), None, length=horizon)[1])
+      return jp.mean(jax.lax.scan(body, env.reset_to(x0, forward=False), None, length=horizon)[1])
     return jp.mean(jax.vmap(rollout)(states))
 
   params = state.params

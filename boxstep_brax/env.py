@@ -14,9 +14,11 @@ import warnings
 
 import jax
 import jax.numpy as jp
-from brax.base import Motion, Transform
+from brax.base import Contact, Motion, Transform
 from brax.envs.base import PipelineEnv, State
 from brax.io import mjcf
+from brax.mjx.base import State as PipelineState
+from mujoco import mjx
 
 from boxstep_brax.errors import BoxstepError
 from boxstep_brax.model import mj_model
@@ -34,6 +36,20 @@ def _brax_fields(sys, data):
   offset = data.xpos[1:, :] - data.subtree_com[sys.body_rootid[1:]]
   xd = Transform.create(pos=offset).vmap().do(cvel)
   return data.replace(q=data.qpos, qd=data.qvel, x=x, xd=xd)
+
+
+def _unforwarded_pipeline_state(sys, q: jax.Array, qd: jax.Array) -> PipelineState:
+  """The pipeline state `brax.mjx.pipeline.init` builds, without its `mjx.forward`: qpos and qvel set, every
+  field MuJoCo derives from them (body poses, contacts, constraint rows) as `mjx.make_data` leaves them."""
+  data = mjx.make_data(sys).replace(qpos=q, qvel=qd)
+  # Brax's contact type, as pipeline.init converts MJX's (privately, so restated here; tests/test_env.py holds
+  # the two states to one structure, shapes and dtypes).
+  c = data.contact
+  body = jp.asarray(sys.geom_bodyid)
+  contact = Contact(link_idx=(body[c.geom1] - 1, body[c.geom2] - 1), elasticity=jp.zeros(c.pos.shape[0]),
+                    **c.__dict__)
+  data = PipelineState(q=q, qd=qd, x=None, xd=None, **dict(data.__dict__, contact=contact))
+  return _brax_fields(sys, data)
 
 
 def run_policy(env, policy, state: State, steps: int) -> State:
@@ -88,11 +104,17 @@ class BoxStepEnv(PipelineEnv):
     del rng  # the start is deterministic; sampled resets go through `reset_to`
     return self.reset_to(self.start_state())
 
-  def reset_to(self, state_vector: jax.Array) -> State:
-    """An env state at a given 12-dim state (forward kinematics and contacts computed)."""
+  def reset_to(self, state_vector: jax.Array, forward: bool = True) -> State:
+    """An env state at a given 12-dim state, with forward kinematics and contacts computed.
+
+    `forward=False` leaves out that `mjx.forward`: the pipeline state's derived fields (body poses,
+    contacts) are then blank until the first step, which computes them from qpos and qvel anyway (the
+    rollout is the same to the bit, tests/test_env.py). Rollouts in the trainer and the evaluation start so:
+    the epoch's two resets took ~11 s of its 36 s of tracing (bench/RESULTS.md, 2026-12-20).
+    """
     state_vector = jp.asarray(state_vector, dtype=float)
     q, qd = state_vector[:6], state_vector[6:]
-    pipeline_state = self.pipeline_init(q, qd)
+    pipeline_state = self.pipeline_init(q, qd) if forward else _unforwarded_pipeline_state(self.sys, q, qd)
     obs = self._obs(pipeline_state)
     zero = jp.zeros((), dtype=obs.dtype)
     return State(pipeline_state=pipeline_state, obs=obs, reward=zero, done=zero,

@@ -145,9 +145,10 @@ class PlanRewardWrapper(Wrapper):
   def reset(self, rng: jax.Array) -> State:
     return self._start(self.env.reset(rng))
 
-  def reset_to(self, state_vector: jax.Array) -> State:
-    """An env state at a 12-dim state, its target set to the nearest plan state."""
-    return self._start(self.env.reset_to(state_vector))
+  def reset_to(self, state_vector: jax.Array, forward: bool = True) -> State:
+    """An env state at a 12-dim state, its target set to the nearest plan state (`forward`: as
+    `BoxStepEnv.reset_to`'s)."""
+    return self._start(self.env.reset_to(state_vector, forward))
 
   def step(self, state: State, action: jax.Array) -> State:
     next_state = self.env.step(state, action)

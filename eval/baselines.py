@@ -144,7 +144,7 @@ def track_plan(env: BoxStepEnv, start, position, velocity, relocation, teleport_
     state = env.step(state, pd_action(state.obs, target_p, target_v, task, gains))
     return state, state.obs
 
-  _, traj = jax.lax.scan(body, env.reset_to(start), (position, velocity, relocation, teleport_to))
+  _, traj = jax.lax.scan(body, env.reset_to(start, forward=False), (position, velocity, relocation, teleport_to))
   return traj
 
 

@@ -36,7 +36,7 @@ def policy_rollout(env: BoxStepEnv, params, normalizer, states, horizon: int):
   Returns the trajectory (E, horizon, 12): the state after each control step (the last is the final state).
   """
   policy = networks.make_policy(params, normalizer)
-  return jax.vmap(lambda x0: trajectory(env, lambda s: policy(s.obs), env.reset_to(x0), horizon))(states)
+  return jax.vmap(lambda x0: trajectory(env, lambda s: policy(s.obs), env.reset_to(x0, forward=False), horizon))(states)
 
 
 @functools.lru_cache(maxsize=None)

@@ -59,6 +59,31 @@ def test_push_from_the_top_presses_without_motion(rollout50, env32, task):
   assert np.abs(box[-1] - box[0]).max() < 2e-3
 
 
+def test_a_reset_without_its_forward_pass_steps_to_the_same_states_to_the_bit():
+  # The trainer's and the evaluation's rollouts start with reset_to(x, forward=False): the first step's own
+  # forward pass recomputes everything the reset's would have. Finger against the box's side, pushing: contact.
+  env = BoxStepEnv(solver_iterations=1)
+  x = env.start_state()
+  with_forward, without = jax.eval_shape(env.reset_to, x), jax.eval_shape(lambda x: env.reset_to(x, forward=False), x)
+  assert jax.tree_util.tree_structure(with_forward) == jax.tree_util.tree_structure(without)
+  assert jax.tree_util.tree_leaves(with_forward) == jax.tree_util.tree_leaves(without)  # shapes and dtypes
+
+  def rollout(forward):
+    def body(state, a):
+      state = env.step(state, a)
+      return state, state.obs
+    final, obs = jax.lax.scan(body, env.reset_to(x, forward=forward), jp.tile(jp.array([0.4, 0.0, 0.0]), (3, 1)))
+    # Every field of the last pipeline state (MJX's contacts, constraint rows and body poses among them) but
+    # Brax's `contact`: a copy `brax.mjx.pipeline.init` makes of the reset's contacts, which no step updates.
+    return obs, final.pipeline_state.replace(contact=None)
+
+  (obs, final), (obs_without, final_without) = jax.jit(lambda: (rollout(True), rollout(False)))()
+  np.testing.assert_array_equal(np.asarray(obs), np.asarray(obs_without))
+  for a, b in zip(jax.tree_util.tree_leaves(final), jax.tree_util.tree_leaves(final_without), strict=True):
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+  assert np.abs(np.asarray(obs[-1, :3] - x[:3])).max() > 0  # the box moved: the push is in contact
+
+
 def _action_gradient(float64):
   with jax.enable_x64(float64):
     env = BoxStepEnv(float64=float64)

@@ -105,7 +105,7 @@ def tracking_expert(env: PlanRewardWrapper, lookahead: int = 0, press_taper: int
 
 def expert_rollout(env, expert, states, horizon: int):
   """Trajectories (E, horizon, 12) of the expert alone from initial states (E, 12): the state after each step."""
-  return jax.vmap(lambda x: trajectory(env, expert, env.reset_to(x), horizon))(states)
+  return jax.vmap(lambda x: trajectory(env, expert, env.reset_to(x, forward=False), horizon))(states)
 
 
 def standardised_input(params, mean, std):
@@ -137,7 +137,7 @@ def mixed_rollout(env: PlanRewardWrapper, expert: Callable, steps: int) -> Calla
         action = jp.where(use_expert, a_expert, policy(state.obs))
         return env.step(state, action), (state.obs, a_expert)
 
-      return jax.lax.scan(body, env.reset_to(x), jax.random.split(k, steps))[1]
+      return jax.lax.scan(body, env.reset_to(x, forward=False), jax.random.split(k, steps))[1]
 
     return jax.vmap(one)(x0, jax.random.split(key, x0.shape[0]))
 

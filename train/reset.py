@@ -50,7 +50,7 @@ def trim_length(states, interval_g, task: TaskSpec, max_speed: float = MAX_BOX_S
 
 def policy_rollout(env, policy, x0, steps: int):
   """The states (steps, 12) visited from x0 by the policy, the initial state excluded."""
-  return trajectory(env, lambda s: policy(s.obs), env.reset_to(x0), steps)
+  return trajectory(env, lambda s: policy(s.obs), env.reset_to(x0, forward=False), steps)
 
 
 def dagger_batch(key, env, policy, interval_g, n: int, task: TaskSpec, stride: int = 1, rollouts: int = 1,

@@ -179,7 +179,7 @@ class Trainer:
       # Inside a scan, common-subexpression elimination cannot undo the recomputation: prevent_cse=False
       # (as jax.checkpoint's documentation advises for scan bodies).
       body = jax.checkpoint(body, prevent_cse=False)
-    _, (rewards, terms) = jax.lax.scan(body, env.reset_to(x0), None, length=self.config.horizon)
+    _, (rewards, terms) = jax.lax.scan(body, env.reset_to(x0, forward=False), None, length=self.config.horizon)
     return -jp.mean(rewards), jax.tree_util.tree_map(jp.mean, terms)
 
   def _per_episode(self, fn, params, normalizer, states):
@@ -201,7 +201,7 @@ class Trainer:
     policy = self.policy_fn(state.params, state.normalizer)
     env = self.env.unwrapped
     # BoxStepEnv's own goal_error metric: ‖box position − goal‖ after the last step.
-    error = jax.vmap(lambda x0: run_policy(env, policy, env.reset_to(x0), steps).metrics["goal_error"])(
+    error = jax.vmap(lambda x0: run_policy(env, policy, env.reset_to(x0, forward=False), steps).metrics["goal_error"])(
         validation_states)
     return jp.mean(error), jp.mean(error < self.task.goal_threshold)
 
