@@ -61,8 +61,9 @@ cks=(best latest)
 if [ -d "runs/$name/checkpoints/start" ]; then
   cks=(start best latest)
   ck_time=$(stat -c %Y "runs/$name/checkpoints/start")
-  echo "start checkpoint $(( ck_time - $(stat -c %Y "runs/$name/config.json") )) s after the run began," \
-    "$(( ck_time - start )) s after the train command began" | tee -a "$OUT/train.log"
+  # Resumed, the run was unpacked from the last call's files: its times are the unpacking's, not the run's.
+  [ "${resume[0]}" != --resume ] && echo "start checkpoint $(( ck_time - $(stat -c %Y "runs/$name/config.json") )) s" \
+    "after the run began, $(( ck_time - start )) s after the train command began" | tee -a "$OUT/train.log"
 fi
 [ -n "$CHECKPOINTS" ] && read -r -a cks <<< "$CHECKPOINTS"  # e.g. CHECKPOINTS=start, when device time is short
 for ck in "${cks[@]}"; do
