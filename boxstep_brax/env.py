@@ -110,7 +110,7 @@ class BoxStepEnv(PipelineEnv):
     `forward=False` leaves out that `mjx.forward`: the pipeline state's derived fields (body poses,
     contacts) are then blank until the first step, which computes them from qpos and qvel anyway (the
     rollout is the same to the bit, tests/test_env.py). Rollouts in the trainer and the evaluation start so:
-    the epoch's two resets took ~11 s of its 36 s of tracing (bench/RESULTS.md, 2026-12-20).
+    the epoch's two resets took ~11 s of its 36 s of tracing at K = 6 on CPU (bench/RESULTS.md, 2026-12-20).
     """
     state_vector = jp.asarray(state_vector, dtype=float)
     q, qd = state_vector[:6], state_vector[6:]

@@ -148,10 +148,7 @@ class PlanRewardWrapper(Wrapper):
   def reset_to(self, state_vector: jax.Array, forward: bool = True) -> State:
     """An env state at a 12-dim state, its target set to the nearest plan state (`forward`: as
     `BoxStepEnv.reset_to`'s)."""
-    # Passed on only when False: an inner env whose reset_to has no such keyword (tests/test_reward.py's point
-    # masses) still wraps, for every rollout but those that ask to skip the forward pass.
-    inner = self.env.reset_to(state_vector) if forward else self.env.reset_to(state_vector, forward=False)
-    return self._start(inner)
+    return self._start(self.env.reset_to(state_vector, forward))
 
   def step(self, state: State, action: jax.Array) -> State:
     next_state = self.env.step(state, action)

@@ -44,7 +44,8 @@ class PointMassEnv(Env):
     del rng
     return self.reset_to(jp.array(T.start_pose + T.start_finger + (0.0,) * 6))
 
-  def reset_to(self, state_vector):
+  def reset_to(self, state_vector, forward=True):
+    del forward  # nothing derived to compute: the state is all there is
     ps = PointMassPipelineState(qpos=state_vector[:6], qvel=state_vector[6:])
     zero = jp.zeros(())
     return State(pipeline_state=ps, obs=state_vector, reward=zero, done=zero, metrics={}, info={})
