@@ -49,7 +49,7 @@ already fits issue 8's 15 min, so Table 3's column keeps the best-validated star
 evaluation did not measure a gain either way: seed 0's two starts evaluated at 0.0059 m with the stop, 0.0072 m
 without, 16 of 16 at the goal).
 
-The imitation column validates on 64 states (the quick and cpu scales' other columns on 16): the start and the
+The quick scale's imitation column validates on 64 states (its other columns on 16): the start and the
 best checkpoint are chosen by the validation's mean final error, and a policy that leaves one box in 16 off
 the goal leaves none of 16 validation states off in 36 % of draws (15/16 to the 16th), of 64 in 2 %.
 Measured (2026-12-18, 2 CPU cores, the quick scale's column, seeds 0-2, the best checkpoints on 64 G1 episodes
@@ -57,6 +57,13 @@ each; results/cpu-2026-12-18-imitation-validation): with 16 validation states 9 
 0.139 m over seeds; with 64, 1 of 192, 0.0205 m. The cost on 2 CPU cores (runs a day apart, not side by side):
 6.1 s more an iteration alone (the time to the start checkpoint 158.6 → 266.7 s), 30 s over the main job's 16
 iterations, which took 13.4 min in all (bench/RESULTS.md).
+
+The cpu and paper scales' imitation column rolls out 128 episodes an iteration and validates on 256 states (the
+quick scale's 32 and 64). Measured (2026-12-20, 2 CPU cores, the quick scale's column with one epoch, seeds 0-2,
+each start on the same 256 G1 episodes; results/cpu-2026-12-20-imitation-episodes): with 32 and 64, 15 of 768
+boxes off the goal, 0.0411 ± 0.0032 m over seeds; with 128 and 256, 3 of 768, 0.0145 ± 0.0076 m, every seed under
+the paper's 0.0305. The cost on 2 cores: the start checkpoint 2.3-3.2× later (528-927 s against 233-286 s),
+too much for the quick scale's 15 minutes; on a GPU the wider batches run side by side.
 """
 
 from __future__ import annotations
@@ -94,8 +101,9 @@ SCALES: dict[str, dict] = {
     "paper": {
         "train": {"batch_size": 1024, "horizon": 64, "epochs": 1500, "validation_size": 128,
                   "validation_every": 10, "checkpoint_every": 100, "validation_rollout_steps": 750},
-        "imitation": {"imitation_iterations": 24, "relocation_transit_speed": 0.5, "episode_transits": True,
-                      "learning_rate": 1e-5, "epochs": 100},
+        "imitation": {"imitation_iterations": 24, "imitation_episodes": 128, "validation_size": 256,
+                      "relocation_transit_speed": 0.5, "episode_transits": True, "learning_rate": 1e-5,
+                      "epochs": 100},
         "seeds": 3,
         "eval": {"episodes": 128, "horizon": 750, "seed": 0},
         "baseline": {"settle_steps": 150},
@@ -105,11 +113,11 @@ SCALES: dict[str, dict] = {
     },
 }
 
-# The quick scale run longer, its imitation column as measured in results/cpu-2026-12-16-imitation-start (24
-# iterations of 64 episodes; validated there on 32 states, here on 64 as the quick scale's).
+# The quick scale run longer, with the paper scale's imitation column (24 iterations of 128 episodes, validated
+# on 256 states: results/cpu-2026-12-20-imitation-episodes).
 SCALES["cpu"] = dict(copy.deepcopy(SCALES["quick"]),
                      train=dict(SCALES["quick"]["train"], epochs=3000, checkpoint_every=100),
-                     imitation=dict(copy.deepcopy(SCALES["paper"]["imitation"]), validation_size=64))
+                     imitation=copy.deepcopy(SCALES["paper"]["imitation"]))
 
 
 def get_scale(name: str, seeds: int | None = None) -> dict:
