@@ -62,7 +62,7 @@ The cpu and paper scales' imitation column rolls out 128 episodes an iteration a
 quick scale's 32 and 64). Measured (2026-12-20, 2 CPU cores, the quick scale's column with one epoch, seeds 0-2,
 each start on the same 256 G1 episodes; results/cpu-2026-12-20-imitation-episodes): with 32 and 64, 15 of 768
 boxes off the goal, 0.0411 ± 0.0032 m over seeds; with 128 and 256, 3 of 768, 0.0145 ± 0.0076 m, every seed under
-the paper's 0.0305. The cost on 2 cores: the start checkpoint 2.3-3.2× later (528-927 s against 233-286 s),
+the paper's 0.0305. The cost on 2 cores: the start checkpoint 2.2-3.2× later (528-927 s against 233-286 s),
 too much for the quick scale's 15 minutes; on a GPU the wider batches run side by side.
 """
 
