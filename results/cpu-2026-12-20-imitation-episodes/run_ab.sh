@@ -3,22 +3,36 @@
 # arm a: 32 DAgger episodes an iteration and 64 validation states (the quick scale's own), and
 # arm b: 128 and 256; seeds 0-2, one epoch of guided APG after the start (the start is what is evaluated),
 # each start evaluated on 256 G1 episodes of 750 control steps (seed 0: the same states for every run).
+# Each run's config is the one `boxstep reproduce --scale quick --seeds 3 --set epochs=1 --set imitation_episodes=E
+# --set validation_size=V` gives its imitation column (eval.reproduce.apply_sets and run_configs; the committed runs'
+# config.json files were checked equal to these).
 # Run from the repository root with the venv active:  bash results/cpu-2026-12-20-imitation-episodes/run_ab.sh OUT
-# (it was run as two invocations, seed 0 of both arms and then seeds 1-2, into /tmp/ab).
+# (it was run as two invocations, seed 0 of both arms and then seeds 1-2, into /tmp/ab, from a version of this
+# script that merged the scale's settings itself and set the seed with --set: the same configs).
 out=${1:?usage: run_ab.sh OUT_DIR}
 mkdir -p "$out"
-python -c "import json; from eval.scales import get_scale; s = get_scale('quick'); print(json.dumps({**s['train'], **s['imitation']}))" \
-  > "$out/quick_imitation.json" || exit
-for arm in "a 32 64 0" "b 128 256 0" "a 32 64 1" "a 32 64 2" "b 128 256 1" "b 128 256 2"; do
-  read -r name eps val seed <<< "$arm"
-  tag=${name}_s$seed
+for arm in "a 32 64" "b 128 256"; do
+  read -r name eps val <<< "$arm"
+  python - "$out" "$name" "$eps" "$val" <<'PY' || exit
+import sys
+from pathlib import Path
+from eval.reproduce import apply_sets, run_configs
+from eval.scales import get_scale
+out, name, eps, val = sys.argv[1:]
+scale = apply_sets(get_scale("quick", seeds=3), ["epochs=1", f"imitation_episodes={eps}", f"validation_size={val}"])
+for (kind, seed), config in run_configs(scale).items():
+  if kind == "guided_imitation":
+    Path(out, f"config_{name}_s{seed}.json").write_text(config.model_dump_json(indent=2))
+PY
+done
+for tag in a_s0 b_s0 a_s1 a_s2 b_s1 b_s2; do
   [ -e "$out/run_$tag" ] && { echo "run_ab.sh: $out/run_$tag exists; not overwriting it" >&2; exit 1; }
   s=$(date +%s)
-  python -m boxstep.cli train --mode guided --plan plans/box_step.npz --out "$out/run_$tag" --no-progress \
-    --config "$out/quick_imitation.json" --set epochs=1 --set imitation_episodes=$eps --set validation_size=$val \
-    --set seed=$seed > "$out/train_$tag.log" 2>&1
+  python -m boxstep.cli train --plan plans/box_step.npz --out "$out/run_$tag" --no-progress \
+    --config "$out/config_$tag.json" > "$out/train_$tag.log" 2>&1
   echo "train $tag rc $? $(( $(date +%s) - s )) s" >> "$out/times.log"
+  s=$(date +%s)
   python -m boxstep.cli eval --run "$out/run_$tag" --checkpoint start --episodes 256 --json "$out/eval_$tag.json" \
     > "$out/eval_$tag.log" 2>&1
-  echo "eval $tag rc $?" >> "$out/times.log"
+  echo "eval $tag rc $? $(( $(date +%s) - s )) s" >> "$out/times.log"
 done
