@@ -25,6 +25,9 @@ from its latest checkpoint (`boxstep train --resume`; a finished run trains no m
 trained, and the later stages are redone. An interrupted reproduce loses only the epochs after each run's last
 checkpoint. Runs trained with `boxstep train` fit in too, under the names above, if their settings are the
 scale's (each run's resume refuses a different config or plan).
+
+`--dry-run` prints the effective scale (after `--set`) and each run's training config, keyed as the run
+directories are named, and writes nothing: `boxstep train --config` takes any one of those configs.
 """
 
 from __future__ import annotations
@@ -59,7 +62,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
   p.add_argument("--seeds", type=int, help="training seeds per mode (default: the scale's)")
   p.add_argument("--task", metavar="JSON", help="task spec as a JSON file, planned for, trained and evaluated on "
                  "(default: the built-in task; `boxstep info --json` prints it)")
-  p.add_argument("--out", required=True, help="results directory to create (must not exist or be empty)")
+  p.add_argument("--out", help="results directory to create (must not exist or be empty); required but with "
+                 "--dry-run")
   p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                  help="override a training config key of the scale for every run, the imitation column's own "
                       "settings included (repeatable), e.g. --set time_budget_s=300")
@@ -71,6 +75,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                       "take its own share of the GPU's memory)")
   p.add_argument("--resume", action="store_true",
                  help="continue in an existing --out: resume its runs from their checkpoints, redo the rest")
+  p.add_argument("--dry-run", action="store_true",
+                 help="print the effective scale and every run's training config as JSON (what `boxstep train "
+                      "--config` takes), and write nothing: no plan, no training")
 
 
 def _positive_int(text: str) -> int:
@@ -247,6 +254,14 @@ def run(args) -> int:
   from planners.rrt import check_task_plannable
   task = load_task_file(args.task)
   check_task_plannable(task)
+  if args.dry_run:
+    # The configs as the runs would be created with them, so a script or a user can train one run alone
+    # (`boxstep train --config`) or check a scale's settings before spending a GPU on it.
+    runs = {f"{kind}_s{seed}": config.model_dump(mode="json") for (kind, seed), config in run_configs(scale).items()}
+    print(json.dumps({"scale": scale, "runs": runs}, indent=2, sort_keys=True))
+    return 0
+  if args.out is None:
+    raise BoxstepError("--out is required (a results directory to create), unless --dry-run")
   out = Path(args.out)
   check_out(out, args.resume)
   earlier = _read_record(out / "reproduce.json") if args.resume else None

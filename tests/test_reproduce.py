@@ -180,6 +180,27 @@ def test_reproduce_refuses_a_bad_set_before_writing(tmp_path, capsys, item, word
   assert not (tmp_path / "r").exists()
 
 
+def test_dry_run_prints_every_runs_config_and_writes_nothing(tmp_path, capsys):
+  from eval.reproduce import apply_sets, run_configs
+  from train.config import TrainConfig
+  out = tmp_path / "r"
+  sets = ["--set", "epochs=7", "--set", "imitation_episodes=12"]
+  assert main(["reproduce", "--scale", "quick", "--seeds", "2", *sets, "--out", str(out), "--dry-run"]) == 0
+  printed = json.loads(capsys.readouterr().out)
+  expected = run_configs(apply_sets(get_scale("quick", seeds=2), ["epochs=7", "imitation_episodes=12"]))
+  assert set(printed["runs"]) == {f"{kind}_s{seed}" for kind, seed in expected} and len(expected) == 6
+  for (kind, seed), config in expected.items():
+    assert TrainConfig.create(**printed["runs"][f"{kind}_s{seed}"]) == config  # what `train --config` would build
+  assert printed["scale"]["seeds"] == 2 and printed["scale"]["train"]["epochs"] == 7
+  assert not out.exists()
+  # Without --out, only a dry run goes ahead; a real one says so in one line.
+  assert main(["reproduce", "--scale", "test", "--dry-run"]) == 0
+  capsys.readouterr()
+  assert main(["reproduce", "--scale", "test"]) == 2
+  err = capsys.readouterr().err.strip().splitlines()
+  assert len(err) == 1 and "--out is required" in err[0]
+
+
 def test_scales_are_data_with_train_and_eval_settings():
   from train.config import TrainConfig
   for name in SCALES:
