@@ -62,8 +62,10 @@ The cpu and paper scales' imitation column rolls out 128 episodes an iteration a
 quick scale's 32 and 64). Measured (2026-12-20, 2 CPU cores, the quick scale's column with one epoch, seeds 0-2,
 each start on the same 256 G1 episodes; results/cpu-2026-12-20-imitation-episodes): with 32 and 64, 15 of 768
 boxes off the goal, 0.0411 ± 0.0032 m over seeds; with 128 and 256, 3 of 768, 0.0145 ± 0.0076 m, every seed under
-the paper's 0.0305. The cost on 2 cores: the start checkpoint 2.2-3.2× later (528-927 s against 233-286 s),
-too much for the quick scale's 15 minutes; on a GPU the wider batches run side by side.
+the paper's 0.0305. On another machine (session 36, the same folder), whose runs differ: 9 of 768 against 27,
+0.0324 ± 0.0095 against 0.0619 ± 0.0331 m, and of the two settings the episodes did more (128 episodes with 64
+states: 17 of 768; 32 with 256: 26). The cost on 2 cores: the start checkpoint 2.2-3.2× later (528-927 s against
+233-286 s), too much for the quick scale's 15 minutes; on a GPU the wider batches run side by side.
 """
 
 from __future__ import annotations

@@ -158,7 +158,8 @@ class TrainConfig(pydantic.BaseModel):
   # goal and at rest. 128 episodes an iteration with 256 validation states (changed together) lost fewer boxes
   # than 32 with 64 (CPU, the quick scale's column, 3 seeds, each start on 256 G1 episodes;
   # results/cpu-2026-12-20-imitation-episodes): 3 of 768 off the goal (0.0145 ± 0.0076 m) against 15 (0.0411 ±
-  # 0.0032 m), the start 2.2-3.2× later on 2 cores. The start is saved as the run's `start` checkpoint and is
+  # 0.0032 m), and 9 against 27 on another machine, where 128 episodes with 64 states lost 17 and 32 with 256
+  # lost 26; the start 2.2-3.2× later on 2 cores. The start is saved as the run's `start` checkpoint and is
   # its best until an epoch beats it.
   # The start is chosen by the validation rollouts' final error, so this needs validation_rollout_steps > 0.
   imitation_iterations: int = pydantic.Field(0, ge=0)
