@@ -62,7 +62,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
   p.add_argument("--seeds", type=int, help="training seeds per mode (default: the scale's)")
   p.add_argument("--task", metavar="JSON", help="task spec as a JSON file, planned for, trained and evaluated on "
                  "(default: the built-in task; `boxstep info --json` prints it)")
-  p.add_argument("--out", help="results directory to create (must not exist or be empty); required but with "
+  p.add_argument("--out", help="results directory to create (must not exist or be empty); required unless "
                  "--dry-run")
   p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                  help="override a training config key of the scale for every run, the imitation column's own "
