@@ -1,5 +1,7 @@
 """The imitation start (train/imitation.py): its expert, its fit, its bookkeeping, and the settings it refuses."""
 
+import json
+
 import jax
 import jax.numpy as jp
 import numpy as np
@@ -118,11 +120,17 @@ def test_imitation_start_logs_its_iterations_and_moves_the_parameters(trainer, t
   from train.checkpoints import RunDirectory, find_checkpoint, load_policy
   from train.trainer import _imitation_start, validation
 
-  rows = []
+  rows, on_disk = [], []
+
+  def progress(row):  # each row is in the run's log by the time the progress line for it is shown
+    rows.append(row)
+    on_disk.append((tmp_path / "run" / IMITATION_LOG).read_text().splitlines())
+
   with jax.enable_x64(True):
     run = RunDirectory(tmp_path / "run", trainer.config, trainer.plan)
     start = trainer.init_state()
-    state = _imitation_start(trainer, start, trainer.config, run, rows.append)
+    state = _imitation_start(trainer, start, trainer.config, run, progress)
+  assert [[json.loads(line) for line in lines] for lines in on_disk] == [rows[:1], rows]
   assert [r["iteration"] for r in rows] == [0, 1] and [r["beta"] for r in rows] == [1.0, 0.5]
   assert rows[-1]["labelled_states"] == 2 * 4 * 40 // 2
   assert all(np.isfinite(r["fit_loss"]) and np.isfinite(r["validation_final_error"]) for r in rows)

@@ -434,11 +434,22 @@ def _imitation_start(trainer: Trainer, state: TrainState, config: TrainConfig, r
   --checkpoint start`), with its validation: the run's best checkpoint is the start until an epoch beats it."""
   from train.imitation import IMITATION_LOG, Imitation
 
-  params, error, history = Imitation(trainer, config).run(state, jax.random.fold_in(trainer.init_key, 1),
-                                                          progress)
+  log = None if run is None else run.path / IMITATION_LOG
+  if log is not None:
+    # Each iteration's row is on disk as soon as it is done (an imitation takes minutes to an hour): a run killed
+    # during it keeps the rows so far. A new imitation, also one redone after such a kill, logs from its first.
+    log.write_text("")
+
+  def on_row(row):
+    if log is not None:
+      with log.open("a") as f:
+        f.write(json.dumps(row) + "\n")
+    if progress is not None:
+      progress(row)
+
+  params, error, _ = Imitation(trainer, config).run(state, jax.random.fold_in(trainer.init_key, 1), on_row)
   state = _warm_start(trainer, state, params, None)
   if run is not None:
-    (run.path / IMITATION_LOG).write_text("".join(json.dumps(row) + "\n" for row in history))
     # Its metric is the epochs' best_metric (validation_final_error, the config validator sees to it) on the
     # same states: an epoch becomes the best checkpoint only if it beats the start.
     run.save_start(state, error)
