@@ -1,7 +1,7 @@
 """The A/B's evaluations, per run: the 256-episode mean, median, success, where the boxes ended, the indices of the
 episodes off the goal, and the mean of each block of 64 episodes; then, for session 36's runs (one machine), the
-starts each arm's imitation chose and the pairs of arms that share their iterations.  python summary.py (from
-this directory)"""
+starts each arm's imitation chose and the pairs of arms that share their iterations; then where session 37's run
+of arm a, seed 0 (a third machine) parts from session 36's.  python summary.py (from this directory)"""
 import glob
 import json
 from pathlib import Path
@@ -10,7 +10,7 @@ import numpy as np
 
 HERE = Path(__file__).parent
 
-for folder in ("eval256", "eval256_session36"):
+for folder in ("eval256", "eval256_session36", "eval256_session37"):
   print(folder)
   for path in sorted(glob.glob(str(HERE / folder / "*.json"))):
     d = json.load(open(path))
@@ -21,8 +21,8 @@ for folder in ("eval256", "eval256_session36"):
           np.where(e >= d["success_threshold"])[0].tolist(), "64-episode blocks:", blocks)
 
 
-def iterations(run):
-  return [json.loads(line) for line in open(HERE / "runs_session36" / run / "imitation.jsonl")]
+def iterations(run, folder="runs_session36"):
+  return [json.loads(line) for line in open(HERE / folder / run / "imitation.jsonl")]
 
 
 print("runs_session36: the start (iteration, its validation error) and the arm means over seeds")
@@ -42,3 +42,11 @@ for x, y in (("a", "d"), ("c", "b")):
   same = all([r["fit_loss"] for r in iterations(f"{x}_s{s}")] == [r["fit_loss"] for r in iterations(f"{y}_s{s}")]
              for s in range(3))
   print(f"  {x} and {y}: the same fit losses at every iteration and seed: {same}")
+# The same config, code and package versions on three machines: the first iteration at which each pair differs,
+# in its fit loss (the fit to the labelled states) and in its validation rollouts (the fitted policy's).
+runs = {"session 35": iterations("a_s0", "runs"), "session 36": iterations("a_s0"),
+        "session 37": iterations("a_s0", "runs_session37")}
+for x, y in (("session 36", "session 37"), ("session 35", "session 37")):
+  for key in ("fit_loss", "validation_final_error"):
+    differ = [r["iteration"] for r, q in zip(runs[x], runs[y]) if r[key] != q[key]]
+    print(f"  a_s0, {x} against {y}: {key} first differs at iteration {differ[0] if differ else None}")
