@@ -40,7 +40,13 @@ TINY = {
     # epoch entries and no other.
     "02_train": ({"BATCH_SIZE": 4, "HORIZON": 4, "EPOCHS": 3, "VALIDATION_SIZE": 4, "VALIDATION_EVERY": 2,
                   "CHECKPOINT_EVERY": 2, "SOLVER_ITERATIONS": 1, "PLOT_EVERY": 1, "ROLLOUT_STEPS": 20,
-                  "GUIDED_TRANSIT_SPEED": 0.5, "GUIDED_EPISODE_TRANSITS": True}, 900),
+                  "GUIDED_TRANSIT_SPEED": 0.5, "GUIDED_EPISODE_TRANSITS": True,
+                  # The test scale's imitation column (one iteration of 2 episodes of 10 steps, 5 fit steps, 20-step
+                  # validation rollouts) at the guided run's learning rate and validation size, which an epoch
+                  # compiles: the imitation run shares the guided run's compiled trainer.
+                  "IMITATION_ITERATIONS": 1, "IMITATION_EPISODES": 2, "IMITATION_STEPS": 10, "IMITATION_FIT_STEPS": 5,
+                  "IMITATION_VALIDATION_SIZE": 4, "VALIDATION_ROLLOUT_STEPS": 20, "IMITATION_EPOCHS": 3,
+                  "IMITATION_LEARNING_RATE": 1e-3}, 900),
     # The evaluation settings of the test scale (2 episodes of 20 steps), as tests/test_eval.py uses them. The
     # reproductions committed under results/ stay out of it: 03 evaluates what 02 trained, or trains its own.
     "03_evaluate": ({"LOOK_IN_RESULTS": False, "FALLBACK_SCALE": "test", "EPISODES": 2, "HORIZON": 20,
@@ -141,7 +147,13 @@ def test_02_train(workdir):
     run_dir = workdir / "runs" / mode
     assert (run_dir / "config.json").is_file() and (run_dir / "checkpoints" / "latest").is_dir(), mode
     assert len((run_dir / "metrics.jsonl").read_text().splitlines()) == TINY["02_train"][0]["EPOCHS"], mode
-  assert len(outputs_of(nb, "image/png")) >= 4  # samples, losses (the live plot, last drawn), terms, trimming
+  # The imitation start's run: its iteration logged, its start checkpoint, then its epochs of guided APG.
+  tiny, run_dir = TINY["02_train"][0], workdir / "runs" / "imitation"
+  assert len((run_dir / "imitation.jsonl").read_text().splitlines()) == tiny["IMITATION_ITERATIONS"]
+  assert (run_dir / "checkpoints" / "start").is_dir()
+  assert len((run_dir / "metrics.jsonl").read_text().splitlines()) == tiny["IMITATION_EPOCHS"]
+  # samples, losses (the live plot, last drawn), terms, trimming, the imitation's iterations
+  assert len(outputs_of(nb, "image/png")) >= 5
 
 
 def test_03_evaluate(workdir):
@@ -149,6 +161,7 @@ def test_03_evaluate(workdir):
   nb, seconds = run_notebook("03_evaluate", workdir)
   text = "".join(o["data"]["text/markdown"] for o in outputs_of(nb, "text/markdown"))
   assert "Table 3" in text and "0.0305" in text  # the paper's guided number beside ours
+  assert "Guided, imitation start" in text  # 02's imitation run, the fifth column
   figures = workdir / "runs" / "figures"
   for name in ("fig2_final_positions.png", "fig3_losses.png", "fig4_timelapse.png"):
     assert (figures / name).is_file(), name
@@ -163,6 +176,8 @@ def test_03_evaluate_runs_alone(tmp_path):
   assert "no trained runs found" in "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code"
                                              for o in c.get("outputs", []) if o.output_type == "stream")
   assert (tmp_path / "plan.npz").is_file()
+  text = "".join(o["data"]["text/markdown"] for o in outputs_of(nb, "text/markdown"))
+  assert "Table 3" in text and "Guided, imitation start" not in text  # the fallback trains no imitation run
   for mode in ("guided", "unguided"):
     assert (tmp_path / "runs" / mode / "checkpoints" / "latest").is_dir(), mode
   assert (tmp_path / "runs" / "figures" / "fig4_timelapse.png").is_file()
