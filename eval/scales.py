@@ -45,7 +45,8 @@ was the 7th to the 21st) and 25 epochs.
 No scale sets `imitation_stop_error` (issue 8's time to solve does; results/cpu-2026-12-18-imitation-stop): on
 seeds 0-2 its start validated within 1 mm of the best of all 16 iterations (0.0069, 0.0152, 0.0049 m against
 0.0065, 0.0142, 0.0049 m on 64 states) and came ~25-115 s sooner (the iterations it skips), but the quick job
-already fits issue 8's 15 min, so Table 3's column keeps the best-validated start of all iterations (that
+fits issue 8's 15 min on most machines measured (not on 2026-12-20's slowest: 17 min 13 s, the imitation run the
+last of the three to end, 975 s after it began; results/cpu-quick-2026-12-20-zen3), so Table 3's column keeps the best-validated start of all iterations (that
 evaluation did not measure a gain either way: seed 0's two starts evaluated at 0.0059 m with the stop, 0.0072 m
 without, 16 of 16 at the goal).
 
