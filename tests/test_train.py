@@ -396,6 +396,8 @@ def test_metrics_log_read_back_drops_only_a_last_line_cut_short(tmp_path):
   with pytest.raises(BoxstepError, match="line 2 is not valid JSON"):
     checkpoints.read_metrics(tmp_path)
   assert checkpoints.read_metrics(tmp_path / "none") == []
+  checkpoints.append_jsonl(tmp_path / "imitation.jsonl", {"iteration": 0})  # the imitation log reads the same way
+  assert checkpoints.read_jsonl(tmp_path / "imitation.jsonl") == [{"iteration": 0}]
 
 
 def test_the_best_value_is_read_from_the_best_checkpoint_itself(plan, tmp_path):

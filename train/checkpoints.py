@@ -54,10 +54,21 @@ def _tree(state, epoch: int) -> dict[str, Any]:
   return {"state": state, "epoch": np.asarray(epoch, dtype=np.int64)}
 
 
+def append_jsonl(path: Path, row: dict) -> None:
+  """One row onto a JSON-lines log (metrics.jsonl, imitation.jsonl), on disk when this returns."""
+  with path.open("a") as f:
+    f.write(json.dumps(row) + "\n")
+
+
 def read_metrics(run_dir: str | os.PathLike) -> list[dict]:
-  """The rows of a run's metrics.jsonl (none if it has none yet). A last line cut short by a kill mid-write
+  """The rows of a run's metrics.jsonl (none if it has none yet); see `read_jsonl`."""
+  return read_jsonl(Path(run_dir) / "metrics.jsonl")
+
+
+def read_jsonl(path: str | os.PathLike) -> list[dict]:
+  """The rows of a JSON-lines log (none if there is no file yet). A last line cut short by a kill mid-write
   is dropped; a broken line before it is an error."""
-  path = Path(run_dir) / "metrics.jsonl"
+  path = Path(path)
   if not path.is_file():
     return []
   rows = []
@@ -185,8 +196,7 @@ class RunDirectory:
   # -- metrics --------------------------------------------------------------------------------------
 
   def log(self, row: dict) -> None:
-    with (self.path / "metrics.jsonl").open("a") as f:
-      f.write(json.dumps(row) + "\n")
+    append_jsonl(self.path / "metrics.jsonl", row)
     self._log_tb(row)
 
   def read_metrics(self) -> list[dict]:

@@ -442,8 +442,7 @@ def _imitation_start(trainer: Trainer, state: TrainState, config: TrainConfig, r
 
   def on_row(row):
     if log is not None:
-      with log.open("a") as f:
-        f.write(json.dumps(row) + "\n")
+      checkpoints.append_jsonl(log, row)
     if progress is not None:
       progress(row)
 
