@@ -9,7 +9,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import tempfile
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -93,13 +92,15 @@ def save_plan(plan: Plan, path: str | os.PathLike) -> Path:
     raise PlanFileError(f"{path}: a plan file must end in .npz")
   arrays = {k: np.asarray(getattr(plan, k)) for k in _ARRAYS}
   arrays["header"] = np.array(json.dumps(plan.header(), sort_keys=True))
-  fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".npz.tmp")
+  # Opened as any file is (the umask's mode, as the picture beside it gets; mkstemp's would be 0600); the pid
+  # keeps two processes writing one plan apart.
+  tmp = path.with_name(f".{path.stem}.{os.getpid()}.npz.tmp")
   try:
-    with os.fdopen(fd, "wb") as f:
+    with open(tmp, "wb") as f:
       np.savez(f, **arrays)
     os.replace(tmp, path)
   except BaseException:
-    Path(tmp).unlink(missing_ok=True)
+    tmp.unlink(missing_ok=True)
     raise
   return path
 
@@ -108,10 +109,15 @@ def load_plan(path: str | os.PathLike) -> Plan:
   """Reads and validates a plan file; any problem raises PlanFileError naming the file."""
   path = Path(path)
   where = str(path)
+  if path.is_dir():
+    raise PlanFileError(f"{where}: is a directory, not a plan file")
   if not path.is_file():
     raise PlanFileError(f"{where}: no such plan file")
   try:
-    with np.load(path, allow_pickle=False) as z:
+    z = np.load(path, allow_pickle=False)
+    if not isinstance(z, np.lib.npyio.NpzFile):  # a .npy file loads as one bare array
+      raise PlanFileError(f"{where}: not a plan file (an .npy array, not an .npz archive)")
+    with z:
       missing = [k for k in _ARRAYS + ("header",) if k not in z.files]
       if missing:
         raise PlanFileError(f"{where}: not a plan file (missing {', '.join(missing)})")

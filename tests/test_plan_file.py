@@ -56,6 +56,20 @@ def test_saved_plan_loads_back_identically(plan, saved):
   assert loaded.task == DEFAULT_TASK
 
 
+def test_a_saved_plan_is_readable_as_any_new_file_is(saved, tmp_path):
+  other = tmp_path / "other"
+  other.write_text("")
+  assert saved.stat().st_mode & 0o777 == other.stat().st_mode & 0o777  # the umask's mode, not mkstemp's 0600
+  assert not list(tmp_path.glob(".*tmp"))  # no temporary file left beside it
+
+
+def test_an_npy_array_or_a_folder_is_refused(tmp_path):
+  array = tmp_path / "states.npy"
+  np.save(array, np.zeros((4, 12)))
+  refused(array, "an .npy array, not an .npz archive")
+  refused(tmp_path, "is a directory")
+
+
 def test_truncated_file_is_refused(saved):
   data = saved.read_bytes()
   saved.write_bytes(data[: len(data) // 2])
