@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 from boxstep_brax.task import DEFAULT_TASK
 
@@ -11,7 +12,9 @@ from boxstep_brax.task import DEFAULT_TASK
 def add_arguments(p: argparse.ArgumentParser) -> None:
   p.add_argument("--json", action="store_true", help="print the task spec as JSON only")
   p.add_argument("--write-xml", metavar="PATH", help="also write the model as a plain MJCF file")
-  p.add_argument("--picture", metavar="PNG", help="also save a picture of the task at its start and goal")
+  p.add_argument("--picture", metavar="PNG", help="also save a picture of the task at its start and goal (the "
+                 "suffix names the format: .png, .pdf, .svg, ...)")
+  p.add_argument("--force", action="store_true", help="overwrite existing --write-xml and --picture files")
 
 
 def model_summary(task=DEFAULT_TASK) -> str:
@@ -38,7 +41,33 @@ def model_summary(task=DEFAULT_TASK) -> str:
   ])
 
 
+def picture_formats() -> set[str]:
+  """The file suffixes matplotlib can save a figure as (without the dot)."""
+  from matplotlib.backend_bases import FigureCanvasBase
+  return set(FigureCanvasBase.get_supported_filetypes())
+
+
+def check_outputs(args) -> None:
+  """Refuses the files `info` would write before it prints or renders anything: one that exists (without
+  --force), a folder, a picture whose suffix names no format matplotlib writes (it would add .png itself, or fail
+  after the render)."""
+  from boxstep_brax.errors import BoxstepError
+  from boxstep_brax.paths import check_output_file
+
+  if args.json and (args.write_xml or args.picture):
+    raise BoxstepError("--json prints the task spec alone; run --write-xml and --picture without it")
+  if args.write_xml:
+    check_output_file(args.write_xml, "--write-xml", overwrite=args.force)
+  if args.picture:
+    check_output_file(args.picture, "--picture", overwrite=args.force)
+    suffix = Path(args.picture).suffix.lstrip(".").lower()
+    if suffix not in picture_formats():
+      raise BoxstepError(f"--picture {args.picture}: the suffix must name an image format "
+                         f"({', '.join('.' + f for f in sorted(picture_formats()))})")
+
+
 def run(args) -> int:
+  check_outputs(args)
   task = DEFAULT_TASK
   if args.json:
     print(json.dumps(task.to_dict(), indent=2))
