@@ -1,5 +1,5 @@
 """`boxstep eval --run runs/NAME [--checkpoint best|latest|start|EPOCH] [--episodes N] [--seed S]
-[--horizon STEPS] [--region G1|G2] [--plan PLAN] [--json OUT]`: the checkpointed policy rolled out from G1
+[--horizon STEPS] [--region G1|G2] [--plan PLAN] [--json OUT [--force]]`: the checkpointed policy rolled out from G1
 validation states (or G2 ones), on the run's own task or on another plan's; final box position error."""
 
 from __future__ import annotations
@@ -27,17 +27,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                  "step (validation, the default), or G2, on the step")
   p.add_argument("--plan", help="evaluate on another plan file's task and sampling regions than the run's own "
                  "(e.g. one made with `boxstep plan --task`: a policy tried on other frictions or sizes)")
-  p.add_argument("--json", metavar="OUT", help="write every number to this JSON file")
+  p.add_argument("--json", metavar="OUT", help="write every number to this JSON file (a new one, unless --force)")
+  p.add_argument("--force", action="store_true", help="overwrite an existing --json file")
 
 
-def check_json_target(path: str | os.PathLike) -> Path:
-  """Refuses a --json path that cannot be written, before the (slow) rollout."""
-  return check_output_file(path, "--json", parent_must_exist=True)
+def check_json_target(path: str | os.PathLike, force: bool = False) -> Path:
+  """Refuses a --json path that cannot be written, or that exists (without --force: it may be another
+  evaluation, or a run's own file), before the (slow) rollout."""
+  return check_output_file(path, "--json", overwrite=force, parent_must_exist=True)
 
 
 def format_report(r: dict) -> str:
+  # The start checkpoint's epoch is -1 in the JSON: it comes before epoch 0.
+  epoch = "the imitation start, before epoch 0" if r["checkpoint_epoch"] < 0 else f"epoch {r['checkpoint_epoch']}"
   lines = [
-      f"run {r['run']} ({r['mode']}), checkpoint {r['checkpoint']} = epoch {r['checkpoint_epoch']}",
+      f"run {r['run']} ({r['mode']}), checkpoint {r['checkpoint']} = {epoch}",
       f"{r['episodes']} episodes from {r.get('region', 'G1')} (seed {r['seed']}), {r['horizon_steps']} control steps "
       f"({r['horizon_s']:g} s) each",
       f"  final box position error to the goal [m]: mean {r['position_error_mean']:.4f}, "
@@ -69,16 +73,11 @@ def format_report(r: dict) -> str:
   return "\n".join(lines)
 
 
-def quiet_orbax() -> None:
-  """Orbax logs a warning per read-only restore through absl; the report is the output here."""
-  import logging
-  logging.getLogger("absl").setLevel(logging.ERROR)
-
-
 def run(args) -> int:
+  from train.checkpoints import quiet_orbax
   quiet_orbax()
   check_settings(args.episodes, args.seed, args.horizon, args.region)
-  json_path = check_json_target(args.json) if args.json else None
+  json_path = check_json_target(args.json, args.force) if args.json else None
   if not Path(args.run).is_dir():
     raise BoxstepError(f"--run {args.run}: no such run directory")
   if args.plan is not None and not Path(args.plan).is_file():

@@ -204,6 +204,16 @@ def test_eval_refuses_an_unwritable_json(run_dir, tmp_path, capsys):
   one_line_error(capsys, "--json", "directory")
 
 
+def test_eval_refuses_to_overwrite_a_json_unless_forced(run_dir, tmp_path, capsys):
+  from eval.cli import check_json_target
+  earlier = tmp_path / "earlier.json"  # another evaluation, or a file of the run's own such as its config.json
+  earlier.write_text('{"kept": true}\n')
+  assert main(["eval", "--run", str(run_dir), "--json", str(earlier)]) == 2
+  one_line_error(capsys, "--json", "already exists", "--force")
+  assert earlier.read_text() == '{"kept": true}\n'
+  assert check_json_target(earlier, force=True) == earlier  # --force lets the rollout go on and write it
+
+
 def test_eval_refuses_a_run_without_checkpoints(run_dir, tmp_path, capsys):
   empty = tmp_path / "empty_run"
   empty.mkdir()
