@@ -57,8 +57,8 @@ KINDS = (("guided", "guided"), ("unguided", "unguided"), ("guided_imitation", "g
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
   p.add_argument("--scale", default="quick", choices=list(SCALES),
-                 help="preset: test (CI smoke test, ~4 min), quick (CPU, ~13 min on 2 cores), cpu (CPU, ~2 h), "
-                      "paper (GPU); default quick")
+                 help="preset: test (CI smoke test, 6-8 min on 2 cores), quick (CPU, 11-17 min on 2 cores), cpu (CPU, "
+                      "hours; not timed end to end), paper (GPU); default quick")
   p.add_argument("--seeds", type=int, help="training seeds per mode (default: the scale's)")
   p.add_argument("--task", metavar="JSON", help="task spec as a JSON file, planned for, trained and evaluated on "
                  "(default: the built-in task; `boxstep info --json` prints it)")
@@ -95,7 +95,9 @@ def check_out(out: Path, resume: bool = False) -> None:
     if not (out / "plan.npz").is_file():
       raise BoxstepError(f"--out {out}: nothing to resume (no plan.npz there from an earlier reproduce)")
     return
-  if out.exists() and (not out.is_dir() or any(out.iterdir())):
+  if out.exists() and not out.is_dir():
+    raise BoxstepError(f"--out {out}: is a file; --out names a results directory to create")
+  if out.exists() and any(out.iterdir()):
     raise BoxstepError(f"--out {out}: already exists and is not empty; choose another directory "
                        "(or --resume to continue it)")
   try:
@@ -276,7 +278,7 @@ def run(args) -> int:
                        f"{earlier['scale'].get('seeds')} seed(s), not {scale['name']!r} with {scale['seeds']}")
   t_all = time.perf_counter()
   stages = Stages(total=6)
-  from eval.cli import quiet_orbax
+  from train.checkpoints import quiet_orbax
   quiet_orbax()
 
   import jax
@@ -422,9 +424,12 @@ def _read_record(path: Path) -> dict | None:
   if not path.is_file():
     return None
   try:
-    return json.loads(path.read_text())
+    record = json.loads(path.read_text())
   except json.JSONDecodeError:
     raise BoxstepError(f"{path}: not valid JSON; cannot resume from it") from None
+  if not isinstance(record, dict) or not isinstance(record.get("scale", {}), dict):
+    raise BoxstepError(f"{path}: not a reproduce record (a JSON object with its scale); cannot resume from it")
+  return record
 
 
 def _write_json(path: Path, data) -> None:

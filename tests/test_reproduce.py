@@ -110,6 +110,19 @@ def test_resume_refuses_what_it_cannot_continue(results, tmp_path, capsys, extra
   assert len(err) == 1 and words in err[0]
 
 
+@pytest.mark.parametrize("record, words", [("{not json", "not valid JSON"), ("[]", "not a reproduce record"),
+                                           ('{"scale": "test"}', "not a reproduce record")])
+def test_resume_refuses_a_damaged_record(results, tmp_path, capsys, record, words):
+  out = tmp_path / "r"
+  shutil.copytree(results, out)
+  (out / "reproduce.json").write_text(record)
+  before = sorted((p, p.stat().st_mtime_ns) for p in out.rglob("*"))
+  assert main(["reproduce", "--scale", "test", "--out", str(out), "--resume"]) == 2
+  err = capsys.readouterr().err.strip().splitlines()
+  assert len(err) == 1 and words in err[0], err
+  assert sorted((p, p.stat().st_mtime_ns) for p in out.rglob("*")) == before
+
+
 def test_resume_refuses_another_task_and_a_bad_task_file(results, tmp_path, capsys):
   out = tmp_path / "r"
   shutil.copytree(results, out)
@@ -160,6 +173,10 @@ def test_reproduce_refuses_a_non_empty_out(tmp_path, capsys):
   assert main(["reproduce", "--scale", "test", "--out", str(tmp_path)]) == 2
   err = capsys.readouterr().err.strip().splitlines()
   assert len(err) == 1 and "not empty" in err[0]
+  assert main(["reproduce", "--scale", "test", "--out", str(tmp_path / "something")]) == 2
+  err = capsys.readouterr().err.strip().splitlines()
+  assert len(err) == 1 and "is a file" in err[0]
+  assert (tmp_path / "something").read_text() == "x"
 
 
 def test_reproduce_refuses_zero_seeds(tmp_path, capsys):
