@@ -173,7 +173,7 @@ def _worker_init() -> None:
     import ctypes
     PR_SET_PDEATHSIG = 1
     ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
-  from eval.cli import quiet_orbax
+  from train.checkpoints import quiet_orbax
   quiet_orbax()
 
 

@@ -90,6 +90,9 @@ def test_warm_start_flags_are_checked_before_anything_runs(capsys, plan_file, tm
   rc, cap = run(capsys, "train", "--plan", plan_file, "--out", str(tmp_path / "r"), "--init-from",
                 str(tmp_path / "none"))
   assert rc == 2 and "not a run directory" in cap.err and len(cap.err.strip().splitlines()) == 1
+  rc, cap = run(capsys, "train", "--plan", plan_file, "--out", str(tmp_path / "r"), "--init-from", str(tmp_path),
+                "--init-checkpoint", "foo")
+  assert rc == 2 and "--init-checkpoint 'foo'" in cap.err and len(cap.err.strip().splitlines()) == 1
   assert not (tmp_path / "r").exists()
 
 

@@ -54,6 +54,13 @@ def _tree(state, epoch: int) -> dict[str, Any]:
   return {"state": state, "epoch": np.asarray(epoch, dtype=np.int64)}
 
 
+def quiet_orbax() -> None:
+  """Orbax logs a warning through absl at every read-only restore (an evaluation, a warm start's source): the
+  command's own lines are the output."""
+  import logging
+  logging.getLogger("absl").setLevel(logging.ERROR)
+
+
 def append_jsonl(path: Path, row: dict) -> None:
   """One row onto a JSON-lines log (metrics.jsonl, imitation.jsonl), on disk when this returns."""
   with path.open("a") as f:
@@ -83,28 +90,36 @@ def read_jsonl(path: str | os.PathLike) -> list[dict]:
   return rows
 
 
+def check_run_target(path: str | os.PathLike, config: TrainConfig, plan: Plan, resume: bool) -> None:
+  """Refuses, writing nothing, what `RunDirectory(path, config, plan, resume)` would refuse: a run to resume
+  that is not there or was started with other settings or another plan, a new run where one already is. A
+  command calls it before it prints or compiles anything."""
+  path = Path(path)
+  if resume:
+    if not (path / "config.json").is_file():
+      raise BoxstepError(f"{path}: nothing to resume (no run there)")
+    saved = TrainConfig.saved(json.loads((path / "config.json").read_text()))
+    before, now = saved.resume_settings(), config.resume_settings()
+    changed = sorted(k for k in before.keys() | now.keys() if before.get(k, _ABSENT) != now.get(k, _ABSENT))
+    if changed:
+      raise BoxstepError(f"{path}: --resume with a different config ({', '.join(changed)})")
+    if not load_plan(path / "plan.npz").equals(plan):
+      raise BoxstepError(f"{path}: --resume with a different plan than the run was started with")
+  elif path.exists() and any(path.iterdir()):
+    raise BoxstepError(f"{path}: already exists; pass --resume to continue it, or choose another --out")
+
+
 class RunDirectory:
   def __init__(self, path: str | os.PathLike, config: TrainConfig, plan: Plan, resume: bool = False,
                init_from: dict | None = None):
     self.path = Path(path)
     self.config = config
+    check_run_target(self.path, config, plan, resume)
     if resume:
-      if not (self.path / "config.json").is_file():
-        raise BoxstepError(f"{self.path}: nothing to resume (no run there)")
-      saved = TrainConfig.saved(json.loads((self.path / "config.json").read_text()))
-      before, now = saved.resume_settings(), config.resume_settings()
-      changed = sorted(k for k in before.keys() | now.keys() if before.get(k, _ABSENT) != now.get(k, _ABSENT))
-      if changed:
-        raise BoxstepError(f"{self.path}: --resume with a different config ({', '.join(changed)})")
-      saved_plan = load_plan(self.path / "plan.npz")
-      if not saved_plan.equals(plan):
-        raise BoxstepError(f"{self.path}: --resume with a different plan than the run was started with")
       # epochs may grow on resume; record the config now in force (atomically: a kill here must leave a run
       # that the next --resume can still read).
       write_text_atomic(self.path / "config.json", config.to_json())
     else:
-      if self.path.exists() and any(self.path.iterdir()):
-        raise BoxstepError(f"{self.path}: already exists; pass --resume to continue it, or choose another --out")
       try:
         self.path.mkdir(parents=True, exist_ok=True)
       except OSError as e:

@@ -21,7 +21,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                  help="start a new run from the policy parameters of RUN's checkpoint (a fresh optimizer; "
                       "the settings, plan and epochs are this run's own)")
   p.add_argument("--init-checkpoint", default="best", metavar="WHICH",
-                 help="with --init-from: best (default), latest or an epoch number")
+                 help="with --init-from: best (default), latest, start (an imitation start) or an epoch number")
   p.add_argument("--task", metavar="JSON",
                  help="the task spec the plan was made for, as a JSON file (`boxstep plan --task`; default: the "
                       "built-in task); a plan for another task is refused")
@@ -38,10 +38,15 @@ def run(args) -> int:
     raise BoxstepError("--init-from starts a new run and --resume continues one: pass one of them")
   if args.init_checkpoint != "best" and not args.init_from:
     raise BoxstepError("--init-checkpoint needs --init-from")
+  if args.init_checkpoint not in ("best", "latest", "start") and not args.init_checkpoint.lstrip("-").isdigit():
+    # Checked here, not by the checkpoint lookup, whose message names eval's --checkpoint.
+    raise BoxstepError(f"--init-checkpoint {args.init_checkpoint!r}: expected best, latest, start or an epoch number")
   fields = {"mode": args.mode} if args.mode else {}
   config = TrainConfig.create(args.config, args.set, **fields)
   if args.init_from:
+    from train.checkpoints import quiet_orbax
     from train.trainer import read_init_source
+    quiet_orbax()
     # A bad source, or one whose policy this config cannot take: one line before anything is printed (train()
     # reads it again, ms, as every warm start does).
     read_init_source(config, args.init_from, args.init_checkpoint)
@@ -50,8 +55,10 @@ def run(args) -> int:
   check_plan_task(plan, task, where=args.plan,
                   hint="" if args.task else PASS_TASK_HINT)
   out = Path(args.out)
-  # An existing run without --resume, or --resume without a run, is refused by RunDirectory before
-  # anything compiles; only the writability of a new run is checked here.
+  # What RunDirectory would refuse (an existing run without --resume, --resume of no run or of another
+  # config), and a new run's writability, before the banner.
+  from train.checkpoints import check_run_target
+  check_run_target(out, config, plan, args.resume)
   if not args.resume:
     check_output_file(out / "config.json", "--out")
 
