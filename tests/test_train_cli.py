@@ -79,6 +79,7 @@ def test_existing_run_needs_resume_and_resume_needs_a_run(capsys, plan_file, tmp
   assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
   rc, cap = run(capsys, "train", "--plan", plan_file, "--out", str(tmp_path / "never"), "--resume")
   assert rc == 2 and "nothing to resume" in cap.err
+  assert cap.out == ""  # refused before the "training ..." banner, which would name settings it never ran
 
 
 def test_warm_start_flags_are_checked_before_anything_runs(capsys, plan_file, tmp_path):
