@@ -182,9 +182,10 @@ def test_eval_on_another_plans_task_simulates_that_task_and_says_so(run_dir, pla
   assert main(["eval", "--run", str(run_dir), "--plan", str(tmp_path / "nope.npz")]) == 2
   one_line_error(capsys, "--plan", "nope.npz")
   (tmp_path / "bad.npz").write_text("not a plan")
-  assert main(["eval", "--run", str(run_dir), "--plan", str(tmp_path / "bad.npz"), "--json", str(out)]) == 2
+  assert main(["eval", "--run", str(run_dir), "--plan", str(tmp_path / "bad.npz"), "--json", str(out),
+               "--force"]) == 2
   one_line_error(capsys, "bad.npz")
-  assert json.loads(out.read_text())["plan"] == str(other_file)  # the refused call left the JSON alone
+  assert json.loads(out.read_text())["plan"] == str(other_file)  # the refused call left the JSON alone, --force or not
 
 
 def test_eval_refuses_a_missing_run(tmp_path, capsys):
