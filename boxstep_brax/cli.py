@@ -60,10 +60,10 @@ def check_outputs(args) -> None:
     check_output_file(args.write_xml, "--write-xml", overwrite=args.force)
   if args.picture:
     check_output_file(args.picture, "--picture", overwrite=args.force)
-    suffix = Path(args.picture).suffix.lstrip(".").lower()
-    if suffix not in picture_formats():
+    formats = picture_formats()
+    if Path(args.picture).suffix.lstrip(".").lower() not in formats:
       raise BoxstepError(f"--picture {args.picture}: the suffix must name an image format "
-                         f"({', '.join('.' + f for f in sorted(picture_formats()))})")
+                         f"({', '.join('.' + f for f in sorted(formats))})")
 
 
 def run(args) -> int:

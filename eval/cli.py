@@ -38,8 +38,9 @@ def check_json_target(path: str | os.PathLike, force: bool = False) -> Path:
 
 
 def format_report(r: dict) -> str:
-  # The start checkpoint's epoch is -1 in the JSON: it comes before epoch 0.
-  epoch = "the imitation start, before epoch 0" if r["checkpoint_epoch"] < 0 else f"epoch {r['checkpoint_epoch']}"
+  from train.checkpoints import START_EPOCH
+  epoch = ("the imitation start, before epoch 0" if r["checkpoint_epoch"] == START_EPOCH
+           else f"epoch {r['checkpoint_epoch']}")
   lines = [
       f"run {r['run']} ({r['mode']}), checkpoint {r['checkpoint']} = {epoch}",
       f"{r['episodes']} episodes from {r.get('region', 'G1')} (seed {r['seed']}), {r['horizon_steps']} control steps "

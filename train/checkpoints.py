@@ -278,6 +278,17 @@ def checkpoint_steps(run_dir: str | os.PathLike) -> dict[str, list[int]]:
   return out
 
 
+def check_checkpoint_name(which: str | int, flag: str = "--checkpoint") -> None:
+  """Refuses a checkpoint name that is none of best, latest, start or an epoch number, naming the flag it came
+  from (eval's --checkpoint, train's --init-checkpoint)."""
+  if which in (BEST, LATEST, START):
+    return
+  try:
+    int(which)
+  except ValueError:
+    raise BoxstepError(f"{flag} {which!r}: expected best, latest, start or an epoch number") from None
+
+
 def find_checkpoint(run_dir: str | os.PathLike, which: str | int = BEST) -> tuple[str, int]:
   """(kind, step) of a run's checkpoint `which` ('best', 'latest', 'start' or an epoch number), without reading
   it; one clear error for a folder that is not a run, a run without checkpoints, or an epoch not saved."""
@@ -298,10 +309,8 @@ def find_checkpoint(run_dir: str | os.PathLike, which: str | int = BEST) -> tupl
       raise BoxstepError(f"{run_dir}: no start checkpoint (only a run with imitation_iterations > 0 saves one)")
     kind, step = START, 0
   else:
-    try:
-      step = int(which)
-    except ValueError:
-      raise BoxstepError(f"--checkpoint {which!r}: expected best, latest, start or an epoch number") from None
+    check_checkpoint_name(which)
+    step = int(which)
     kind = LATEST if step in steps[LATEST] else BEST if step in steps[BEST] else None
     if kind is None:
       saved = sorted(set(steps[LATEST] + steps[BEST]))

@@ -38,9 +38,8 @@ def run(args) -> int:
     raise BoxstepError("--init-from starts a new run and --resume continues one: pass one of them")
   if args.init_checkpoint != "best" and not args.init_from:
     raise BoxstepError("--init-checkpoint needs --init-from")
-  if args.init_checkpoint not in ("best", "latest", "start") and not args.init_checkpoint.lstrip("-").isdigit():
-    # Checked here, not by the checkpoint lookup, whose message names eval's --checkpoint.
-    raise BoxstepError(f"--init-checkpoint {args.init_checkpoint!r}: expected best, latest, start or an epoch number")
+  from train.checkpoints import check_checkpoint_name
+  check_checkpoint_name(args.init_checkpoint, "--init-checkpoint")
   fields = {"mode": args.mode} if args.mode else {}
   config = TrainConfig.create(args.config, args.set, **fields)
   if args.init_from:
