@@ -40,17 +40,28 @@ def check_output_file(path: str | os.PathLike, flag: str, overwrite: bool = True
   return path
 
 
-def write_text_atomic(path: str | os.PathLike, text: str) -> None:
-  """Writes `text` to `path` through a temporary file beside it and a rename: a reader, or the next `--resume`
-  after a kill, sees the old file or the new one, never a half-written one."""
+def write_atomic(path: str | os.PathLike, data: str | bytes) -> None:
+  """Writes `data` to `path` through a temporary file beside it and a rename: a reader, or the next `--resume`
+  after a kill, sees the old file or the new one, never a half-written one.
+
+  The temporary file is opened as any file is (the umask's mode; mkstemp's would be 0600), and its name holds
+  the pid, which keeps two processes writing one file apart."""
   path = Path(path)
-  tmp = path.with_name(f".{path.name}.tmp")
+  tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
   try:
-    tmp.write_text(text)
+    if isinstance(data, bytes):
+      tmp.write_bytes(data)
+    else:
+      tmp.write_text(data)
     os.replace(tmp, path)
   except BaseException:
     tmp.unlink(missing_ok=True)
     raise
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> None:
+  """`text` written by `write_atomic`."""
+  write_atomic(path, text)
 
 
 def write_json_atomic(path: str | os.PathLike, data, default=None) -> None:

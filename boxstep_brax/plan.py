@@ -7,6 +7,7 @@ schema version, the task spec it was planned for, the planner's parameters and t
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 import os
 import zipfile
@@ -16,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from boxstep_brax.errors import PlanFileError
+from boxstep_brax.paths import write_atomic
 from boxstep_brax.task import TaskSpec
 
 SCHEMA_VERSION = 1
@@ -92,16 +94,9 @@ def save_plan(plan: Plan, path: str | os.PathLike) -> Path:
     raise PlanFileError(f"{path}: a plan file must end in .npz")
   arrays = {k: np.asarray(getattr(plan, k)) for k in _ARRAYS}
   arrays["header"] = np.array(json.dumps(plan.header(), sort_keys=True))
-  # Opened as any file is (the umask's mode, as the picture beside it gets; mkstemp's would be 0600); the pid
-  # keeps two processes writing one plan apart.
-  tmp = path.with_name(f".{path.stem}.{os.getpid()}.npz.tmp")
-  try:
-    with open(tmp, "wb") as f:
-      np.savez(f, **arrays)
-    os.replace(tmp, path)
-  except BaseException:
-    tmp.unlink(missing_ok=True)
-    raise
+  buffer = io.BytesIO()
+  np.savez(buffer, **arrays)
+  write_atomic(path, buffer.getvalue())
   return path
 
 
