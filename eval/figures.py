@@ -28,7 +28,7 @@ def _pyplot():
 
 
 def _zoom(ax, task: TaskSpec, poses: np.ndarray) -> None:
-  """Keep the task's workspace, but never hide a box that ended outside it."""
+  """Keep the task's workspace, but never hide a box that ended outside it (a legend names every box drawn)."""
   x0, x1, _ = task.workspace
   finite = poses[np.all(np.isfinite(poses), axis=1)] if len(poses) else poses
   if len(finite):
@@ -65,10 +65,12 @@ def figure2(path: str | Path, task: TaskSpec, guided: np.ndarray, unguided: np.n
   if tracking is not None:
     draw_task(ax, task, [tracking], box_color=TRACKING, alpha=0.8, start_goal=False)
     handles.append(Patch(color=TRACKING, label="CMGMP tracking, EE relocation"))
+    shown.append(np.atleast_2d(tracking)[:, :3])
   if tracking_no_relocation is not None:
     o = square_outline(tracking_no_relocation, task.box_half)
     ax.plot(o[:, 0], o[:, 1], color=TRACKING, lw=2)
     handles.append(Line2D([], [], color=TRACKING, lw=2, label="CMGMP tracking, no relocation"))
+    shown.append(np.atleast_2d(tracking_no_relocation)[:, :3])
   _zoom(ax, task, np.concatenate(shown))
   ax.legend(handles=handles, loc="upper left", fontsize=8, ncol=2)
   ax.set_title("Fig. 2: final box positions")
