@@ -7,11 +7,12 @@ the steps (negative: pushing harder brings the box nearer the goal, as it must).
 
   python bench/probes/grad_compile_k.py K {32|64} T [XLA_FLAGS...]
 
-Measured (2026-12-20, session 38, 2 AMD EPYC cores alone, float64, T = 32; by a draft of this file, the same
-program): K = 6 (the default) 87.9 s in all
-(about 30 s of it tracing and lowering), K = 2 72.8 s with the gradient's sign flipped (+1.01 against −1.35): fewer
-iterations do not make the suite's gradient tests much cheaper, and they get the physics wrong (README, "Physics
-that is right and differentiable"). `--xla_llvm_disable_expensive_passes=true` saved no compile time either.
+Measured (2026-12-20, 2 AMD EPYC cores alone, float64, T = 32): K = 6 (the default) 87.9 s in all (about 30 s
+of it tracing and lowering), K = 2 72.8 s with the gradient's sign flipped (+1.01 against −1.35), in session 38 by a
+draft of this file (the same program); in session 39 by this file, K = 6 84.5 s (29.1 s tracing and lowering),
+K = 2 60.6 s, the same gradients to the digits printed. Fewer iterations do not make the suite's gradient tests
+much cheaper, and they get the physics wrong (README, "Physics that is right and differentiable").
+`--xla_llvm_disable_expensive_passes=true` saved no compile time either (session 38).
 """
 
 import os
