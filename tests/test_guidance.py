@@ -266,7 +266,8 @@ def test_the_transit_finger_weight_scales_the_finger_term_on_transits_only(plan,
   weighted = PlanRewardWrapper(BoxStepEnv(T, solver_iterations=1), plan, GUIDED, transit_speed=SPEED,
                                episode_transits=True, transit_finger_weight=10.0)
   terms = LossTerms(*(np.float64(v) for v in (0.3, 0.2, 0.1, 0.05, 0.02, 0.01)))
-  base = float(weighted_sum(terms, GUIDED))
+  with jax.enable_x64(True):  # the float64 terms, summed as the wrapper's own loss sums them below
+    base = float(weighted_sum(terms, GUIDED))
   boosted = base + 9.0 * GUIDED.w_mm * 0.1
   _, in_transit = guidance_targets(plan, SPEED)
   on_table, off_table = int(np.argmax(in_transit)), int(np.argmax(~in_transit))
@@ -285,9 +286,9 @@ def test_the_transit_finger_weight_scales_the_finger_term_on_transits_only(plan,
   assert loss(plain, on_table) == pytest.approx(base)                     # the default weight: eq. (1)
   with jax.enable_x64(True):
     state = jax.jit(weighted.reset_to)(x0)
-  assert float(state.metrics["loss/total"]) == pytest.approx(float(weighted_sum(
-      LossTerms(*(state.metrics["loss/" + k] for k in LossTerms._fields)), GUIDED))
-      + 9.0 * GUIDED.w_mm * float(state.metrics["loss/mm"]))
+    unboosted = float(weighted_sum(LossTerms(*(state.metrics["loss/" + k] for k in LossTerms._fields)), GUIDED))
+  assert float(state.metrics["loss/total"]) == pytest.approx(unboosted + 9.0 * GUIDED.w_mm
+                                                             * float(state.metrics["loss/mm"]))
 
 
 def test_a_bad_transit_finger_weight_is_refused_in_one_line(plan):
