@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from boxstep_brax.errors import BoxstepError
-from boxstep_brax.paths import check_output_file, write_atomic, write_json_atomic, write_text_atomic
+from boxstep_brax.paths import check_output_file, write_atomic, write_json_atomic
 
 
 def test_an_atomic_write_replaces_the_file_and_leaves_no_temporary(tmp_path):
@@ -28,7 +28,7 @@ def test_a_write_that_fails_before_the_rename_keeps_the_old_file(tmp_path, monke
 
   monkeypatch.setattr(os, "replace", killed)
   with pytest.raises(KeyboardInterrupt):
-    write_atomic(path, new) if isinstance(new, bytes) else write_text_atomic(path, new)
+    write_atomic(path, new)
   assert path.read_text() == '{"epochs": 3}'
   assert sorted(p.name for p in tmp_path.iterdir()) == ["config.json"]
 
