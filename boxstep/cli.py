@@ -56,6 +56,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
   os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+  _escape_unencodable_stdout()
   argv = sys.argv[1:] if argv is None else argv
   names = [name for name, _, _ in COMMANDS]
   command = next((a for a in argv if a in names), None)
@@ -74,6 +75,14 @@ def main(argv: list[str] | None = None) -> int:
     # A bare KeyboardInterrupt (a second Ctrl-C in the middle of an epoch) has an empty message.
     print(f"boxstep {args.command}: {str(e) or 'interrupted'}", file=sys.stderr)
     return 130
+
+
+def _escape_unencodable_stdout() -> None:
+  """A "±" in Table 3's printout must not crash `boxstep reproduce` at its end where the locale is ASCII or
+  Latin-1: stdout escapes what it cannot encode, as stderr already does."""
+  reconfigure = getattr(sys.stdout, "reconfigure", None)  # pytest's captured streams have none
+  if reconfigure is not None:
+    reconfigure(errors="backslashreplace")
 
 
 @contextlib.contextmanager

@@ -44,27 +44,20 @@ def write_atomic(path: str | os.PathLike, data: str | bytes) -> None:
   """Writes `data` to `path` through a temporary file beside it and a rename: a reader, or the next `--resume`
   after a kill, sees the old file or the new one, never a half-written one.
 
-  The temporary file is opened as any file is (the umask's mode; mkstemp's would be 0600), and its name holds
-  the pid, which keeps two processes writing one file apart."""
+  Text is written as UTF-8 whatever the locale, as JSON readers expect. The temporary file is opened as any file
+  is (the umask's mode; mkstemp's would be 0600), and its name holds the pid, which keeps two processes writing
+  one file apart."""
   path = Path(path)
   tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
   try:
-    if isinstance(data, bytes):
-      tmp.write_bytes(data)
-    else:
-      tmp.write_text(data)
+    tmp.write_bytes(data if isinstance(data, bytes) else data.encode("utf-8"))
     os.replace(tmp, path)
   except BaseException:
     tmp.unlink(missing_ok=True)
     raise
 
 
-def write_text_atomic(path: str | os.PathLike, text: str) -> None:
-  """`text` written by `write_atomic`."""
-  write_atomic(path, text)
-
-
 def write_json_atomic(path: str | os.PathLike, data, default=None) -> None:
-  """`data` as indented JSON (`default` as json.dumps takes it), written by `write_text_atomic`."""
+  """`data` as indented JSON (`default` as json.dumps takes it), written by `write_atomic`."""
   import json
-  write_text_atomic(path, json.dumps(data, indent=2, default=default) + "\n")
+  write_atomic(path, json.dumps(data, indent=2, default=default) + "\n")

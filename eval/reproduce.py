@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from boxstep_brax.errors import BoxstepError
-from boxstep_brax.paths import write_json_atomic
+from boxstep_brax.paths import write_atomic, write_json_atomic
 from eval.scales import SCALES, get_scale
 
 # Table 3 of the paper: final position error (m).
@@ -384,7 +384,7 @@ def run(args) -> int:
   table = table3(results)
   scale_info = dict(scale, success_threshold=plan.task.goal_threshold)
   markdown = table3_markdown(table, scale_info, hw)
-  (out / "table3.md").write_text(markdown)
+  write_atomic(out / "table3.md", markdown)
   _write_json(out / "table3.json", {"unit": "m", "metric": "final box position error to the goal",
                                     "columns": table, "paper": PAPER, "scale": scale["name"], "hardware": hw})
   print(markdown)

@@ -1,4 +1,5 @@
-"""boxstep_brax.paths: the output-path checks and the atomic writer every JSON result file goes through."""
+"""boxstep_brax.paths: the output-path checks and the atomic writer every result file goes through; and text that a
+plain-ASCII locale cannot encode, in those files and on the CLI's stdout."""
 
 import json
 import os
@@ -51,3 +52,27 @@ def test_output_checks_refuse_a_directory_an_existing_file_and_a_missing_parent(
     check_output_file(tmp_path / "missing" / "a.json", "--json", parent_must_exist=True)
   assert check_output_file(tmp_path / "new" / "a.json", "--json") == tmp_path / "new" / "a.json"
   assert not (tmp_path / "new").exists()  # a check writes nothing
+
+
+def test_text_is_written_as_utf8_under_an_ascii_locale(tmp_path):
+  # table3.md holds "±" and "—": the main job's last write must not fail on a machine whose locale is plain
+  # ASCII (or Latin-1, which has no "—"), after all its training.
+  import subprocess
+  import sys
+  path = tmp_path / "table3.md"
+  env = {**os.environ, "LC_ALL": "POSIX", "PYTHONUTF8": "0", "PYTHONCOERCECLOCALE": "0"}
+  code = ("import sys; from boxstep_brax.paths import write_atomic; "
+          "write_atomic(sys.argv[1], '| 0.0305 \\u00b1 0.0020 | \\u2014 |')")
+  done = subprocess.run([sys.executable, "-c", code, str(path)], env=env, capture_output=True, text=True)
+  assert done.returncode == 0, done.stderr
+  assert path.read_bytes() == "| 0.0305 \u00b1 0.0020 | \u2014 |".encode("utf-8")
+
+
+def test_the_cli_prints_what_an_ascii_locale_cannot_encode_escaped():
+  import subprocess
+  import sys
+  env = {**os.environ, "LC_ALL": "POSIX", "PYTHONUTF8": "0", "PYTHONCOERCECLOCALE": "0"}
+  code = "from boxstep import cli; cli._escape_unencodable_stdout(); print('0.0305 \\u00b1 0.0020')"
+  done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True)
+  assert done.returncode == 0, done.stderr
+  assert done.stdout == b"0.0305 \\xb1 0.0020\n"

@@ -28,7 +28,7 @@ import numpy as np
 import orbax.checkpoint as ocp
 
 from boxstep_brax.errors import BoxstepError
-from boxstep_brax.paths import write_json_atomic, write_text_atomic
+from boxstep_brax.paths import write_atomic, write_json_atomic
 from boxstep_brax.plan import Plan, load_plan, save_plan
 from boxstep_brax.provenance import stack_versions
 from train.config import TrainConfig
@@ -118,16 +118,16 @@ class RunDirectory:
     if resume:
       # epochs may grow on resume; record the config now in force (atomically: a kill here must leave a run
       # that the next --resume can still read).
-      write_text_atomic(self.path / "config.json", config.to_json())
+      write_atomic(self.path / "config.json", config.to_json())
     else:
       try:
         self.path.mkdir(parents=True, exist_ok=True)
       except OSError as e:
         raise BoxstepError(f"{self.path}: cannot create the run directory ({e.strerror})") from None
-      write_text_atomic(self.path / "config.json", config.to_json())
+      write_atomic(self.path / "config.json", config.to_json())
       save_plan(plan, self.path / "plan.npz")
       if init_from is not None:
-        write_text_atomic(self.path / INIT_FROM, json.dumps(init_from, indent=2, sort_keys=True))
+        write_atomic(self.path / INIT_FROM, json.dumps(init_from, indent=2, sort_keys=True))
     ckpt = self.path / "checkpoints"
     self.latest = _manager(ckpt / LATEST, config.keep_checkpoints)
     self.best = _manager(ckpt / BEST, 1, best_metric=config.best_metric)
@@ -219,7 +219,7 @@ class RunDirectory:
 
   def _truncate_metrics(self, epoch: int) -> None:
     rows = [r for r in self.read_metrics() if r["epoch"] <= epoch]
-    write_text_atomic(self.path / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
+    write_atomic(self.path / "metrics.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
     shutil.rmtree(self.path / "tb", ignore_errors=True)  # rewritten from the kept rows
     for r in rows:
       self._log_tb(r)
