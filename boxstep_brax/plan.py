@@ -109,9 +109,11 @@ def load_plan(path: str | os.PathLike) -> Plan:
   if not path.is_file():
     raise PlanFileError(f"{where}: no such plan file")
   try:
+    # np.load reads what is not a zip archive as an .npy array or else a pickle, and its errors then name those.
+    with path.open("rb") as f:
+      if f.read(4) != b"PK\x03\x04":
+        raise PlanFileError(f"{where}: not a plan file (not an .npz archive)")
     z = np.load(path, allow_pickle=False)
-    if not isinstance(z, np.lib.npyio.NpzFile):  # a .npy file loads as one bare array
-      raise PlanFileError(f"{where}: not a plan file (an .npy array, not an .npz archive)")
     with z:
       missing = [k for k in _ARRAYS + ("header",) if k not in z.files]
       if missing:

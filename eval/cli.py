@@ -75,7 +75,7 @@ def format_report(r: dict) -> str:
 
 
 def run(args) -> int:
-  from train.checkpoints import quiet_orbax
+  from train.checkpoints import find_checkpoint, quiet_orbax
   quiet_orbax()
   check_settings(args.episodes, args.seed, args.horizon, args.region)
   json_path = check_json_target(args.json, args.force) if args.json else None
@@ -83,6 +83,7 @@ def run(args) -> int:
     raise BoxstepError(f"--run {args.run}: no such run directory")
   if args.plan is not None and not Path(args.plan).is_file():
     raise BoxstepError(f"--plan {args.plan}: no such plan file")
+  find_checkpoint(args.run, args.checkpoint)  # a bad name or a missing epoch before the line below, reading nothing
 
   from eval.evaluate import evaluate_run
 

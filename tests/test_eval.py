@@ -41,9 +41,12 @@ def run_dir(plan, tmp_path_factory):
   return work / "run"
 
 
-def one_line_error(capsys, *words):
-  err = capsys.readouterr().err.strip().splitlines()
+def one_line_error(capsys, *words, printed_nothing=False):
+  cap = capsys.readouterr()
+  err = cap.err.strip().splitlines()
   assert len(err) == 1, err
+  if printed_nothing:
+    assert cap.out == "", cap.out
   for w in words:
     assert w in err[0], err[0]
   return err[0]
@@ -215,15 +218,15 @@ def test_eval_refuses_to_overwrite_a_json_unless_forced(run_dir, tmp_path, capsy
   assert check_json_target(earlier, force=True) == earlier  # --force lets the rollout go on and write it
 
 
-def test_eval_refuses_a_run_without_checkpoints(run_dir, tmp_path, capsys):
+def test_eval_refuses_no_checkpoints_a_missing_epoch_and_a_bad_name_before_it_prints(run_dir, tmp_path, capsys):
   empty = tmp_path / "empty_run"
   empty.mkdir()
   for name in ("config.json", "plan.npz"):
     shutil.copy(run_dir / name, empty / name)
-  assert main(["eval", "--run", str(empty)]) == 2
-  one_line_error(capsys, "no checkpoints")
-  assert main(["eval", "--run", str(run_dir), "--checkpoint", "999"]) == 2
-  one_line_error(capsys, "999")
+  for run, which, words in ((empty, "best", ("no checkpoints",)), (run_dir, "999", ("999", "saved")),
+                            (run_dir, "last", ("--checkpoint", "'last'"))):
+    assert main(["eval", "--run", str(run), "--checkpoint", which]) == 2
+    one_line_error(capsys, *words, printed_nothing=True)
 
 
 def test_eval_says_when_the_checkpoint_trained_on_another_simulator(run_dir, tmp_path, capsys):

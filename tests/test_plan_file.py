@@ -63,10 +63,14 @@ def test_a_saved_plan_is_readable_as_any_new_file_is(saved, tmp_path):
   assert not list(tmp_path.glob(".*tmp"))  # no temporary file left beside it
 
 
-def test_an_npy_array_or_a_folder_is_refused(tmp_path):
+def test_an_npy_array_a_json_file_or_a_folder_is_refused(tmp_path):
   array = tmp_path / "states.npy"
   np.save(array, np.zeros((4, 12)))
-  refused(array, "an .npy array, not an .npz archive")
+  refused(array, "not a plan file \\(not an .npz archive\\)")
+  # np.load reads a file that is neither zip nor .npy as a pickle: its refusal spoke of pickled data.
+  record = tmp_path / "reproduce.json"
+  record.write_text('{"scale": "quick"}')
+  assert "pickle" not in refused(record, "not an .npz archive")
   refused(tmp_path, "is a directory")
 
 
@@ -78,7 +82,7 @@ def test_truncated_file_is_refused(saved):
 
 def test_garbled_file_is_refused(saved):
   saved.write_bytes(np.random.default_rng(0).bytes(4096))
-  refused(saved, "not a readable plan file")
+  refused(saved, "not an .npz archive")
 
 
 def test_a_zip_entry_of_an_unknown_version_is_refused(saved):
@@ -136,4 +140,4 @@ def test_cli_check_accepts_a_good_file_and_refuses_a_broken_one(saved, capsys):
   saved.write_bytes(b"garbage")
   assert main(["plan", "--check", str(saved)]) == 2
   err = capsys.readouterr().err.strip()
-  assert len(err.splitlines()) == 1 and "not a readable plan file" in err
+  assert len(err.splitlines()) == 1 and "not a plan file" in err
