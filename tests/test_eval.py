@@ -18,6 +18,7 @@ from boxstep_brax.sampler import sample_states, sampling_regions
 from eval.rollout import end_places, final_metrics, finger_places, settling_metrics
 from eval.scales import SCALES
 
+from cli_output import one_line_error
 from processes import boxstep_in_a_new_process, set_args
 
 EPISODES, HORIZON = SCALES["test"]["eval"]["episodes"], SCALES["test"]["eval"]["horizon"]
@@ -39,17 +40,6 @@ def run_dir(plan, tmp_path_factory):
   boxstep_in_a_new_process("train", "--mode", "guided", "--plan", str(plan_file), "--out", str(work / "run"),
                            "--no-progress", *set_args(dict(SCALES["test"]["train"], epochs=3, seed=0)))
   return work / "run"
-
-
-def one_line_error(capsys, *words, printed_nothing=False):
-  cap = capsys.readouterr()
-  err = cap.err.strip().splitlines()
-  assert len(err) == 1, err
-  if printed_nothing:
-    assert cap.out == "", cap.out
-  for w in words:
-    assert w in err[0], err[0]
-  return err[0]
 
 
 def direct_final_errors(run_dir, which, episodes, horizon, seed=0, plan=None):

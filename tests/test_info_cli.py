@@ -9,16 +9,7 @@ import pytest
 from boxstep.cli import main
 from boxstep_brax.task import DEFAULT_TASK, TaskSpec
 
-
-def one_line_error(capsys, *words, printed_nothing=False):
-  cap = capsys.readouterr()
-  err = cap.err.strip().splitlines()
-  assert len(err) == 1, err
-  for w in words:
-    assert w in err[0], err[0]
-  if printed_nothing:
-    assert cap.out == "", cap.out
-  return err[0]
+from cli_output import one_line_error
 
 
 def test_info_json_is_the_task_spec(capsys):

@@ -54,25 +54,26 @@ def test_output_checks_refuse_a_directory_an_existing_file_and_a_missing_parent(
   assert not (tmp_path / "new").exists()  # a check writes nothing
 
 
+def python_under_an_ascii_locale(code: str, *argv: str):
+  """`code` run by a Python whose locale encoding is ASCII (no C.UTF-8 coercion, no UTF-8 mode)."""
+  import subprocess
+  import sys
+  env = {**os.environ, "LC_ALL": "POSIX", "PYTHONUTF8": "0", "PYTHONCOERCECLOCALE": "0"}
+  done = subprocess.run([sys.executable, "-c", code, *argv], env=env, capture_output=True)
+  assert done.returncode == 0, done.stderr.decode(errors="replace")
+  return done
+
+
 def test_text_is_written_as_utf8_under_an_ascii_locale(tmp_path):
   # table3.md holds "±" and "—": the main job's last write must not fail on a machine whose locale is plain
   # ASCII (or Latin-1, which has no "—"), after all its training.
-  import subprocess
-  import sys
   path = tmp_path / "table3.md"
-  env = {**os.environ, "LC_ALL": "POSIX", "PYTHONUTF8": "0", "PYTHONCOERCECLOCALE": "0"}
-  code = ("import sys; from boxstep_brax.paths import write_atomic; "
-          "write_atomic(sys.argv[1], '| 0.0305 \\u00b1 0.0020 | \\u2014 |')")
-  done = subprocess.run([sys.executable, "-c", code, str(path)], env=env, capture_output=True, text=True)
-  assert done.returncode == 0, done.stderr
+  python_under_an_ascii_locale("import sys; from boxstep_brax.paths import write_atomic; "
+                               "write_atomic(sys.argv[1], '| 0.0305 \\u00b1 0.0020 | \\u2014 |')", str(path))
   assert path.read_bytes() == "| 0.0305 \u00b1 0.0020 | \u2014 |".encode("utf-8")
 
 
 def test_the_cli_prints_what_an_ascii_locale_cannot_encode_escaped():
-  import subprocess
-  import sys
-  env = {**os.environ, "LC_ALL": "POSIX", "PYTHONUTF8": "0", "PYTHONCOERCECLOCALE": "0"}
-  code = "from boxstep import cli; cli._escape_unencodable_stdout(); print('0.0305 \\u00b1 0.0020')"
-  done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True)
-  assert done.returncode == 0, done.stderr
+  done = python_under_an_ascii_locale("from boxstep import cli; cli._escape_unencodable_stdout(); "
+                                      "print('0.0305 \\u00b1 0.0020')")
   assert done.stdout == b"0.0305 \\xb1 0.0020\n"

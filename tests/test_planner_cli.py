@@ -10,17 +10,11 @@ from boxstep.cli import main
 from boxstep_brax.plan import load_plan
 from boxstep_brax.task import DEFAULT_TASK
 
+from cli_output import one_line_error
+
 
 def files_under(path):
   return sorted(p.relative_to(path) for p in path.rglob("*"))
-
-
-def one_line_error(capsys, *words):
-  err = capsys.readouterr().err.strip().splitlines()
-  assert len(err) == 1, err
-  for w in words:
-    assert w in err[0]
-  return err[0]
 
 
 def test_plan_writes_plan_and_picture_and_says_where(tmp_path, capsys):
