@@ -23,8 +23,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
   p.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"seed of those states (default {DEFAULT_SEED})")
   p.add_argument("--horizon", type=int, default=DEFAULT_HORIZON,
                  help=f"control steps per episode (default {DEFAULT_HORIZON}, i.e. 15 s at 50 Hz)")
-  p.add_argument("--region", default="G1", help="where the initial states are drawn: G1, the floor before the "
-                 "step (validation, the default), or G2, on the step")
+  p.add_argument("--region", default="G1", type=str.upper, help="where the initial states are drawn: G1, the "
+                 "floor before the step (validation, the default), or G2, on the step (either case)")
   p.add_argument("--plan", help="evaluate on another plan file's task and sampling regions than the run's own "
                  "(e.g. one made with `boxstep plan --task`: a policy tried on other frictions or sizes)")
   p.add_argument("--json", metavar="OUT", help="write every number to this JSON file (a new one, unless --force)")

@@ -143,7 +143,7 @@ def test_finger_places_relative_to_the_box(task):
 def test_eval_from_g2_starts_on_the_step_and_says_so(run_dir, plan, tmp_path, capsys):
   out = tmp_path / "eval_g2.json"
   assert main(["eval", "--run", str(run_dir), "--checkpoint", "latest", "--episodes", str(EPISODES),
-               "--horizon", str(HORIZON), "--region", "G2", "--json", str(out)]) == 0
+               "--horizon", str(HORIZON), "--region", "g2", "--json", str(out)]) == 0  # any case
   assert f"{EPISODES} episodes from G2" in capsys.readouterr().out
   r = json.loads(out.read_text())
   assert r["region"] == "G2"
