@@ -10,7 +10,7 @@ from pathlib import Path
 
 from boxstep_brax.errors import BoxstepError
 from boxstep_brax.paths import check_output_file, write_json_atomic
-from eval.evaluate import DEFAULT_EPISODES, DEFAULT_SEED, check_settings
+from eval.evaluate import DEFAULT_EPISODES, DEFAULT_SEED, check_settings, region_name
 from eval.rollout import DEFAULT_HORIZON
 
 
@@ -23,7 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
   p.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"seed of those states (default {DEFAULT_SEED})")
   p.add_argument("--horizon", type=int, default=DEFAULT_HORIZON,
                  help=f"control steps per episode (default {DEFAULT_HORIZON}, i.e. 15 s at 50 Hz)")
-  p.add_argument("--region", default="G1", type=str.upper, help="where the initial states are drawn: G1, the "
+  p.add_argument("--region", default="G1", help="where the initial states are drawn: G1, the "
                  "floor before the step (validation, the default), or G2, on the step (either case)")
   p.add_argument("--plan", help="evaluate on another plan file's task and sampling regions than the run's own "
                  "(e.g. one made with `boxstep plan --task`: a policy tried on other frictions or sizes)")
@@ -77,7 +77,8 @@ def format_report(r: dict) -> str:
 def run(args) -> int:
   from train.checkpoints import find_checkpoint, quiet_orbax
   quiet_orbax()
-  check_settings(args.episodes, args.seed, args.horizon, args.region)
+  region = region_name(args.region)
+  check_settings(args.episodes, args.seed, args.horizon, region)
   json_path = check_json_target(args.json, args.force) if args.json else None
   if not Path(args.run).is_dir():
     raise BoxstepError(f"--run {args.run}: no such run directory")
@@ -88,7 +89,7 @@ def run(args) -> int:
   from eval.evaluate import evaluate_run
 
   print(f"evaluating {args.run} ({args.checkpoint}) on {args.episodes} episodes ...", flush=True)
-  result = evaluate_run(args.run, args.checkpoint, args.episodes, args.seed, args.horizon, args.region,
+  result = evaluate_run(args.run, args.checkpoint, args.episodes, args.seed, args.horizon, region,
                         plan_path=args.plan)
   print(format_report(result))
   if json_path is not None:

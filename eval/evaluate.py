@@ -22,6 +22,14 @@ def _is_int(v) -> bool:
   return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
 
 
+def region_name(region: str) -> str:
+  """`--region` as the code names it (G1 or G2), from either case; a bad one is refused as the user wrote it."""
+  name = region.upper() if isinstance(region, str) else region
+  if name not in REGIONS:
+    raise BoxstepError(f"--region must be one of {', '.join(REGIONS)} (either case), got {region!r}")
+  return name
+
+
 def check_settings(episodes: int, seed: int, horizon: int, region: str = "G1") -> None:
   """Refuses bad evaluation settings before any file is read or anything compiled."""
   if region not in REGIONS:

@@ -150,8 +150,8 @@ def test_eval_from_g2_starts_on_the_step_and_says_so(run_dir, plan, tmp_path, ca
   lo, hi = sampling_regions(plan).interval("G2")
   starts = np.asarray(r["initial_states"])[:, 0]
   assert np.all((starts >= lo - 1e-9) & (starts <= hi + 1e-9)) and np.all(starts > plan.task.step_x)
-  assert main(["eval", "--run", str(run_dir), "--region", "G3"]) == 2
-  one_line_error(capsys, "--region")
+  assert main(["eval", "--run", str(run_dir), "--region", "g3"]) == 2
+  one_line_error(capsys, "--region", "'g3'")  # as the user wrote it
 
 
 def test_eval_on_another_plans_task_simulates_that_task_and_says_so(run_dir, plan, tmp_path, capsys):
