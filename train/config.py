@@ -284,7 +284,7 @@ class TrainConfig(pydantic.BaseModel):
                          "whose validation rollouts end nearest the goal; 750 is the evaluation's 15 s)")
     elif self.imitation_stop_error is not None:
       raise ValueError("imitation_stop_error needs imitation_iterations > 0 (it stops the imitation start's "
-                       "iterations)")
+                       "iterations); with imitation_iterations=0, set imitation_stop_error=null too")
     return self
 
   @classmethod
