@@ -48,7 +48,12 @@ seeds 0-2 its start validated within 1 mm of the best of all 16 iterations (0.00
 fits issue 8's 15 min on most machines measured (not on 2026-12-20's slowest: 17 min 13 s, the imitation run the
 last of the three to end, 975 s after it began; results/cpu-quick-2026-12-20-zen3), so Table 3's column keeps the best-validated start of all iterations (that
 evaluation did not measure a gain either way: seed 0's two starts evaluated at 0.0059 m with the stop, 0.0072 m
-without, 16 of 16 at the goal).
+without, 16 of 16 at the goal). The whole quick job (seed 0) with and without the stop, back to back on 2026-12-21's
+machine (bench/RESULTS.md): 19 min 36 s against 20 min 52 s, the same first four columns to the last digit, and
+the fifth 0.0059 (as on 2026-12-18) against 0.0040 m (16 of 16 at the goal either way): the 25 epochs of APG after the stopped start
+(9 iterations) validated worse than it (0.011-0.032 m against its 0.0069) and the start stayed the best checkpoint,
+where after all 16 iterations they validated better (0.0034-0.0062 m; epoch 20 the best). 76 s is not worth a
+start that training cannot improve on.
 
 The quick scale's imitation column validates on 64 states (its other columns on 16): the start and the
 best checkpoint are chosen by the validation's mean final error, and a policy that leaves one box in 16 off
