@@ -10,7 +10,7 @@ from pathlib import Path
 
 from boxstep_brax.errors import BoxstepError
 from boxstep_brax.paths import check_output_file, write_json_atomic
-from eval.evaluate import DEFAULT_EPISODES, DEFAULT_SEED, check_settings, region_name
+from eval.evaluate import DEFAULT_EPISODES, DEFAULT_SEED, check_settings
 from eval.rollout import DEFAULT_HORIZON
 
 
@@ -77,8 +77,7 @@ def format_report(r: dict) -> str:
 def run(args) -> int:
   from train.checkpoints import find_checkpoint, quiet_orbax
   quiet_orbax()
-  region = region_name(args.region)
-  check_settings(args.episodes, args.seed, args.horizon, region)
+  check_settings(args.episodes, args.seed, args.horizon, args.region)
   json_path = check_json_target(args.json, args.force) if args.json else None
   if not Path(args.run).is_dir():
     raise BoxstepError(f"--run {args.run}: no such run directory")
@@ -89,7 +88,7 @@ def run(args) -> int:
   from eval.evaluate import evaluate_run
 
   print(f"evaluating {args.run} ({args.checkpoint}) on {args.episodes} episodes ...", flush=True)
-  result = evaluate_run(args.run, args.checkpoint, args.episodes, args.seed, args.horizon, region,
+  result = evaluate_run(args.run, args.checkpoint, args.episodes, args.seed, args.horizon, args.region,
                         plan_path=args.plan)
   print(format_report(result))
   if json_path is not None:

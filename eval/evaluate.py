@@ -31,9 +31,8 @@ def region_name(region: str) -> str:
 
 
 def check_settings(episodes: int, seed: int, horizon: int, region: str = "G1") -> None:
-  """Refuses bad evaluation settings before any file is read or anything compiled."""
-  if region not in REGIONS:
-    raise BoxstepError(f"--region must be one of {', '.join(REGIONS)}, got {region!r}")
+  """Refuses bad evaluation settings before any file is read or anything compiled (a region in either case)."""
+  region_name(region)
   if not _is_int(episodes) or episodes < 1:
     raise BoxstepError(f"--episodes must be an integer >= 1, got {episodes!r}")
   if not _is_int(seed) or seed < 0:
@@ -51,6 +50,7 @@ def evaluate_policy(params, normalizer, config, plan: Plan, episodes: int = DEFA
                     seed: int = DEFAULT_SEED, horizon: int = DEFAULT_HORIZON, region: str = "G1"):
   """(metrics dict, initial states (E, 12), trajectory (E, horizon, 12)) of a policy from G1 (or G2) states."""
   check_settings(episodes, seed, horizon, region)
+  region = region_name(region)
   with jax.enable_x64(config.float64):
     x0 = validation_states(plan, episodes, seed, region)
     fn = compiled_rollout(plan.task, config.solver_iterations, config.float64, horizon)

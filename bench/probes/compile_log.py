@@ -16,7 +16,8 @@ import argparse
 import collections
 import re
 
-# The three stages, as JAX's dispatch logs them (0.10 writes "tracing F", older ones "tracing + transforming F"); group 1 the function's name, group 2 the seconds.
+# The three stages, as JAX's dispatch logs them (0.10 writes "tracing F", older ones "tracing + transforming
+# F"); group 1 the function's name, group 2 the seconds.
 STAGES = {
     "tracing": re.compile(r"Finished tracing (?:\+ transforming )?(\S+) for \S+ in ([0-9.eE+-]+) s"),
     "lowering": re.compile(r"Finished jaxpr to MLIR module conversion jit\((\S+?)\) in ([0-9.eE+-]+) s"),
