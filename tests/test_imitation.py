@@ -14,6 +14,8 @@ from train.config import TrainConfig
 from train.imitation import (IMITATION_LOG, OPTIMIZER, Imitation, expert_rollout, pressed, raw_input,
                              standardised_input, tracking_expert)
 
+from jax_compiles import compiles_logged
+
 GUIDED_TRANSITS = ["relocation_transit_speed=0.5", "episode_transits=true"]
 
 
@@ -126,10 +128,13 @@ def test_imitation_start_logs_its_iterations_and_moves_the_parameters(trainer, t
     rows.append(row)
     on_disk.append((tmp_path / "run" / IMITATION_LOG).read_text().splitlines())
 
-  with jax.enable_x64(True):
+  with jax.enable_x64(True), compiles_logged() as compiled:
     run = RunDirectory(tmp_path / "run", trainer.config, trainer.plan)
     start = trainer.init_state()
     state = _imitation_start(trainer, start, trainer.config, run, progress)
+  # Each iteration's rollout, fit and validation run one compiled program: the second iteration compiles none.
+  for name in ("jit(rollout)", "jit(fit)", "jit(_validation_final_error)"):
+    assert compiled.count(name) <= 1, (name, compiled)
   assert [[json.loads(line) for line in lines] for lines in on_disk] == [rows[:1], rows]
   assert [r["iteration"] for r in rows] == [0, 1] and [r["beta"] for r in rows] == [1.0, 0.5]
   assert rows[-1]["labelled_states"] == 2 * 4 * 40 // 2

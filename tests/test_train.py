@@ -1,10 +1,8 @@
 """The trainer: Algorithm 3 trimming, DAgger batches, a short real run, checkpoints, resume, devices."""
 
-import contextlib
 import json
 import logging
 import os
-import re
 import subprocess
 import sys
 import textwrap
@@ -21,6 +19,7 @@ from train.config import TrainConfig
 from train.reset import MAX_BOX_SPEED, dagger_batch, trim_length
 from train.trainer import Trainer, compiled_settings, get_trainer, mean_of_finite_episodes, train
 
+from jax_compiles import compiles_logged
 from plans import step_plan
 from processes import set_args
 
@@ -196,26 +195,6 @@ def test_checkpoint_restores_identical_parameters(tiny_run):
   for a, b in zip(jax.tree_util.tree_leaves(restored), jax.tree_util.tree_leaves(params["policy"])):
     np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
   assert networks.parameter_count(restored) == networks.TABLE2_PARAMETERS
-
-
-@contextlib.contextmanager
-def compiles_logged():
-  """Collects the names of the functions JAX compiles inside the block (JAX's `jax_log_compiles` flag)."""
-  names = []
-
-  class Record(logging.Handler):
-    def emit(self, record):
-      found = re.match(r"Compiling (\S+) with global shapes", record.getMessage())
-      if found:
-        names.append(found.group(1))
-
-  handler, logger = Record(), logging.getLogger("jax")
-  logger.addHandler(handler)
-  try:
-    with jax.log_compiles(True):
-      yield names
-  finally:
-    logger.removeHandler(handler)
 
 
 def test_interrupted_and_resumed_equals_uninterrupted(tiny_run, plan, tmp_path):
@@ -646,7 +625,6 @@ def test_a_damaged_checkpoint_is_refused_in_one_line(tiny_run, tmp_path):
 def test_no_compiles_after_the_first_epoch(tiny_run, plan, tmp_path):
   # DAgger and sampled epochs share one compiled epoch function; validation, logging and checkpointing
   # compile nothing either, so every epoch after the first runs compiled code only.
-  import logging
   _, config, _, _ = tiny_run
   records = []
   handler = logging.Handler()

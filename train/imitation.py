@@ -229,7 +229,9 @@ class Imitation:
       count += int(o.shape[0])
       if i == 0:  # the expert's own states fix the standardisation (and so Adam's frame) for the whole run
         mean, std = jp.mean(o, axis=0), jp.maximum(jp.std(o, axis=0), 1e-3)
-        opt_state = OPTIMIZER.init(standardised_input(params, mean, std))
+        # Placed as the fit's outputs are: an uncommitted state is another input sharding, and the fit
+        # compiled a second time at the next iteration.
+        opt_state = jax.device_put(OPTIMIZER.init(standardised_input(params, mean, std)), self.trainer.replicated)
       params, opt_state, fit_loss = self.fit(params, opt_state, obs, actions, c.imitation_fit_steps, k_fit,
                                              count, mean, std)
       error, success = self.validate(state, params)
