@@ -1,7 +1,6 @@
 """The trainer: Algorithm 3 trimming, DAgger batches, a short real run, checkpoints, resume, devices."""
 
 import json
-import logging
 import os
 import subprocess
 import sys
@@ -626,21 +625,13 @@ def test_no_compiles_after_the_first_epoch(tiny_run, plan, tmp_path):
   # DAgger and sampled epochs share one compiled epoch function; validation, logging and checkpointing
   # compile nothing either, so every epoch after the first runs compiled code only.
   _, config, _, _ = tiny_run
-  records = []
-  handler = logging.Handler()
-  handler.emit = lambda r: records.append(r.getMessage()) if "Compiling" in r.getMessage() else None
-  logger = logging.getLogger("jax")
-  logger.addHandler(handler)
   per_epoch = []
-  try:
-    with jax.log_compiles():
-      _, _, metrics = train(plan=plan, config=config.model_copy(update={"epochs": 8}),
-                            checkpoint_dir=tmp_path / "run", progress_fn=lambda e, r: per_epoch.append(len(records)))
-  finally:
-    logger.removeHandler(handler)
+  with compiles_logged() as compiled:
+    _, _, metrics = train(plan=plan, config=config.model_copy(update={"epochs": 8}),
+                          checkpoint_dir=tmp_path / "run", progress_fn=lambda e, r: per_epoch.append(len(compiled)))
   kinds = {r["dagger"] for r in metrics["history"]}
   assert kinds == {True, False}  # both batch kinds ran
-  assert per_epoch[1:] == [per_epoch[0]] * (len(per_epoch) - 1), records[per_epoch[0]:]
+  assert per_epoch[1:] == [per_epoch[0]] * (len(per_epoch) - 1), compiled[per_epoch[0]:]
 
 
 def test_a_learning_rate_warmup_ramps_adam_steps_up_from_zero():
