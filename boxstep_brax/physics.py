@@ -12,11 +12,22 @@ K=6, where K=8 adds nothing; so K=6.
 
 from __future__ import annotations
 
+import functools
+
+import jax
 from mujoco import mjx
 
 DEFAULT_SOLVER_ITERATIONS = 6
 
+# Jitted, so that JAX traces a solver iteration once and reuses its jaxpr (and its jvp, batching and transpose)
+# for the other K - 2, and the whole step once for every rollout of a program (an epoch rolls out the batch's
+# episodes and, for DAgger, the policy's trajectories). Inside an outer jit these are nested calls that XLA
+# inlines: the quick scale's guided epoch (CPU, 2026-12-21) traced in 35 s instead of 45, compiled in 131 s
+# instead of 142, and gave the same parameters to the bit after 8 epochs (bench/RESULTS.md).
+_solve = jax.jit(mjx.solve)
 
+
+@functools.partial(jax.jit, static_argnums=2)
 def unrolled_step(sys: mjx.Model, data: mjx.Data, solver_iterations: int = DEFAULT_SOLVER_ITERATIONS):
   """One simulator step of `data` (ctrl already set) with `solver_iterations` Newton iterations.
 
@@ -28,5 +39,5 @@ def unrolled_step(sys: mjx.Model, data: mjx.Data, solver_iterations: int = DEFAU
   # A Python loop, not a lax.scan: the scan compiles in half the time with the same forward numbers, but
   # its float32 gradient through a push on the box comes out NaN (tests/test_env.py), the loop's does not.
   for _ in range(solver_iterations - 1):
-    data = mjx.solve(sys, data.replace(qacc_warmstart=data.qacc))
+    data = _solve(sys, data.replace(qacc_warmstart=data.qacc))
   return mjx.euler(sys, data)
