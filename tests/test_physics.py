@@ -88,3 +88,21 @@ def test_box_at_rest_stays_put(task):
   ours = unrolled_rollouts(task, qpos0, np.zeros((2, 3)), 200, float64=False)
   drift = np.abs(ours[:, -1, :3] - ours[:, 10, :3]).max()
   assert drift < 1e-3, f"box drifted {drift:.2e} over 2 s at rest"
+
+
+def _calls(jaxpr, name):
+  return [e for e in jaxpr.eqns if e.primitive.name in ("pjit", "jit") and e.params.get("name") == name]
+
+
+def test_the_step_is_traced_once_per_program_and_its_solver_iteration_once_per_step(task):
+  # What makes an epoch's trace shorter (boxstep_brax/physics.py): every call of the step in a program shares
+  # one traced jaxpr, and so do the K - 1 solver iterations inside it.
+  mx = mjx.put_model(mj_model(task, iterations=1))
+  d = mjx.make_data(mx)
+  program = jax.make_jaxpr(lambda d: unrolled_step(mx, unrolled_step(mx, d, DEFAULT_SOLVER_ITERATIONS),
+                                                   DEFAULT_SOLVER_ITERATIONS))(d).jaxpr
+  steps = _calls(program, "unrolled_step")
+  assert len(steps) == 2 and steps[0].params["jaxpr"] is steps[1].params["jaxpr"]
+  solves = _calls(steps[0].params["jaxpr"].jaxpr, "solve")
+  assert len(solves) == DEFAULT_SOLVER_ITERATIONS - 1
+  assert len({id(e.params["jaxpr"]) for e in solves}) == 1
