@@ -21,9 +21,9 @@ DEFAULT_SOLVER_ITERATIONS = 6
 
 # Jitted, so that JAX traces a solver iteration once and reuses its jaxpr (and its jvp, batching and transpose)
 # for the other K - 2, and the whole step once for every rollout of a program (an epoch rolls out the batch's
-# episodes and, for DAgger, the policy's trajectories). Inside an outer jit these are nested calls that XLA
-# inlines: the quick scale's guided epoch (CPU, 2026-12-21) traced in 35 s instead of 45, compiled in 131 s
-# instead of 142, and gave the same parameters to the bit after 8 epochs (bench/RESULTS.md).
+# episodes and, for DAgger, the policy's trajectories). Inside an outer jit these are nested calls: the quick
+# scale's guided epoch (2 CPU cores, 2026-12-21) traced in ~25 s instead of ~40, XLA compiled it in the same time
+# within noise, and its parameters after 8 epochs were the same to the bit (bench/probes/nested_jit_step.py).
 _solve = jax.jit(mjx.solve)
 
 
