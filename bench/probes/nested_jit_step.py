@@ -9,7 +9,8 @@ With `--epochs E` it then runs E epochs and saves the parameters, to compare the
   JAX_ENABLE_X64=1 python bench/probes/nested_jit_step.py nested|flat [--epochs E] [--save FILE.npy]
 
 Measured (2026-12-21, session 45, 2 AMD EPYC cores, family 25 model 17, AVX-512; one process at a time, alone on
-the cores, in the order flat, nested, flat, nested): trace 41.0, 24.8, 39.9, 25.2 s; lowering 5.3, 4.3, 4.7, 3.4 s;
+the cores, in the order flat, nested, flat, nested; by a hand-run script with these two variants' code, which this
+file packages): trace 41.0, 24.8, 39.9, 25.2 s; lowering 5.3, 4.3, 4.7, 3.4 s;
 XLA compile 117.2, 104.7, 100.6, 110.4 s; 59966 lines of StableHLO flat, 49184 nested. So the nested step traces in
 ~38 % less time, and XLA compiles the two in the same time within this machine's noise. Earlier that day, with 8
 epochs run (`--epochs 8`): the parameters after them equal to the bit, and 5 epochs in 5.34 s flat, 5.41 s nested.
