@@ -13,7 +13,8 @@ the cores, in the order flat, nested, flat, nested; by a hand-run script with th
 file packages): trace 41.0, 24.8, 39.9, 25.2 s; lowering 5.3, 4.3, 4.7, 3.4 s;
 XLA compile 117.2, 104.7, 100.6, 110.4 s; 59966 lines of StableHLO flat, 49184 nested. So the nested step traces in
 ~38 % less time, and XLA compiles the two in the same time within this machine's noise. Earlier that day, with 8
-epochs run (`--epochs 8`): the parameters after them equal to the bit, and 5 epochs in 5.34 s flat, 5.41 s nested.
+epochs run: the parameters after them equal to the bit, and 5 epochs in 5.34 s flat, 5.41 s nested. This file itself,
+run once each at 18:08-18:14 UTC: nested trace 27.2 s, lower 4.0 s, XLA compile 104.7 s; flat 40.3, 5.2 and 107.0 s.
 """
 
 import argparse
