@@ -25,6 +25,18 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(Path(__file__).parent)]
 
 
+def epoch_compile_times(trainer, state):
+  """((trace, lower, XLA compile) seconds, the lowered program, the compiled one) of `trainer.epoch_fn` at `state`:
+  JAX's three stages of a first call, each timed alone."""
+  t0 = time.perf_counter()
+  traced = trainer.epoch_fn.trace(state, trainer.epoch_key, 0)
+  t1 = time.perf_counter()
+  lowered = traced.lower()
+  t2 = time.perf_counter()
+  compiled = lowered.compile()
+  return (t1 - t0, t2 - t1, time.perf_counter() - t2), lowered, compiled
+
+
 def measure(k: int, batch: int, horizon: int, float64: bool, plan_file: str | None, remat: bool,
             reset_forward: bool) -> dict:
   """In this process: seconds to trace, lower and compile the epoch function."""
@@ -45,15 +57,9 @@ def measure(k: int, batch: int, horizon: int, float64: bool, plan_file: str | No
   with jax.enable_x64(float64):
     trainer = Trainer(plan, config)
     state = trainer.init_state()
-    t0 = time.perf_counter()
-    traced = trainer.epoch_fn.trace(state, trainer.epoch_key, 0)
-    t1 = time.perf_counter()
-    lowered = traced.lower()
-    t2 = time.perf_counter()
-    compiled = lowered.compile()
-    t3 = time.perf_counter()
+    (trace_s, lower_s, compile_s), lowered, compiled = epoch_compile_times(trainer, state)
     jax.block_until_ready(compiled(state, trainer.epoch_key, 0))
-  return {"trace_s": round(t1 - t0, 1), "lower_s": round(t2 - t1, 1), "compile_s": round(t3 - t2, 1),
+  return {"trace_s": round(trace_s, 1), "lower_s": round(lower_s, 1), "compile_s": round(compile_s, 1),
           "stablehlo_mb": round(len(lowered.as_text()) / 1e6, 1)}
 
 

@@ -22,7 +22,7 @@ import os
 import sys
 import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
+sys.path[:0] = [os.path.join(os.path.dirname(__file__), "..", ".."), os.path.join(os.path.dirname(__file__), "..")]
 
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
@@ -31,6 +31,7 @@ from mujoco import mjx  # noqa: E402
 import boxstep_brax.env as env_module  # noqa: E402
 from boxstep_brax import load_plan  # noqa: E402
 from boxstep_brax.physics import DEFAULT_SOLVER_ITERATIONS  # noqa: E402
+from compile_bench import epoch_compile_times  # noqa: E402
 from eval.reproduce import run_configs  # noqa: E402
 from eval.scales import get_scale  # noqa: E402
 from train.trainer import Trainer  # noqa: E402
@@ -56,15 +57,9 @@ def main():
     env_module.unrolled_step = flat_step
   trainer = Trainer(load_plan(PLAN), run_configs(get_scale("quick"))["guided", 0])
   state = trainer.init_state()
-  t0 = time.perf_counter()
-  traced = trainer.epoch_fn.trace(state, trainer.epoch_key, 0)
-  t1 = time.perf_counter()
-  lowered = traced.lower()
-  t2 = time.perf_counter()
-  compiled = lowered.compile()
-  t3 = time.perf_counter()
-  print(f"{args.variant}: trace {t1 - t0:.1f} s, lower {t2 - t1:.1f} s ({len(lowered.as_text().splitlines())} "
-        f"lines), XLA compile {t3 - t2:.1f} s", flush=True)
+  (trace_s, lower_s, compile_s), lowered, compiled = epoch_compile_times(trainer, state)
+  print(f"{args.variant}: trace {trace_s:.1f} s, lower {lower_s:.1f} s ({len(lowered.as_text().splitlines())} "
+        f"lines), XLA compile {compile_s:.1f} s", flush=True)
   if args.epochs:
     t0 = time.perf_counter()
     for epoch in range(args.epochs):
