@@ -10,8 +10,10 @@ budget=${1:-200}
 limit=${2:-540}
 source bench/device_setup.sh
 start=$(date +%s)
+# grep --line-buffered: a call killed at its limit keeps the log up to the kill (on 2026-12-21 one lost all
+# of it in grep's buffer).
 timeout -s INT "$limit" python3 -m boxstep.cli reproduce --scale paper --seeds 1 --set "time_budget_s=$budget" \
-  --no-progress --out "$OUT/paper_gpu" 2>&1 | grep -v -i -E "warn|warp" | tee "$OUT/reproduce.log"
+  --no-progress --out "$OUT/paper_gpu" 2>&1 | grep --line-buffered -v -i -E "warn|warp" | tee "$OUT/reproduce.log"
 echo "reproduce rc ${PIPESTATUS[0]}, $(( $(date +%s) - start )) s" | tee -a "$OUT/reproduce.log"
 # Fewer files come back than a run writes: the table and the JSON summaries first.
 cp "$OUT"/paper_gpu/{table3.md,table3.json,reproduce.json} "$OUT"/ 2>/dev/null

@@ -48,8 +48,10 @@ sets=(--config /tmp/paper_train.json --set checkpoint_every=25 --set "time_budge
 for kv in "$@"; do sets+=(--set "$kv"); done
 [ -f "$plan" ] || python3 -m boxstep.cli plan --seed "$plan_seed" --tries "$plan_tries" --out "$plan" | tail -2
 start=$(date +%s)
+# grep --line-buffered: a call killed at its limit keeps the log up to the kill (on 2026-12-21 one lost all
+# of it in grep's buffer).
 timeout -s INT "${TRAIN_TIMEOUT_S:-480}" python3 -m boxstep.cli train --mode "$mode" --plan "$plan" --out "runs/$name" --no-progress \
-  "${task[@]}" "${sets[@]}" "${resume[@]}" 2>&1 | grep -v -i -E "warn|warp" | tee "$OUT/train.log"
+  "${task[@]}" "${sets[@]}" "${resume[@]}" 2>&1 | grep --line-buffered -v -i -E "warn|warp" | tee "$OUT/train.log"
 echo "train rc ${PIPESTATUS[0]}, $(( $(date +%s) - start )) s" | tee -a "$OUT/train.log"
 # Packed before the evaluations: a call cut off at its device-time limit still returns what it had under $OUT,
 # and the run is what the next call needs (2026-12-16: an H200 call lost its run to evaluations past the limit).
