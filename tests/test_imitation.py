@@ -133,7 +133,7 @@ def test_imitation_start_logs_its_iterations_and_moves_the_parameters(trainer, t
     start = trainer.init_state()
     state = _imitation_start(trainer, start, trainer.config, run, progress)
   # Each iteration's rollout, fit and validation run one compiled program: the second iteration compiles none.
-  for name in ("jit(rollout)", "jit(fit)", "jit(_validation_final_error)"):
+  for name in ("jit(rollout)", "jit(fit)", "jit(_validation)"):
     assert compiled.count(name) <= 1, (name, compiled)
   assert [[json.loads(line) for line in lines] for lines in on_disk] == [rows[:1], rows]
   assert [r["iteration"] for r in rows] == [0, 1] and [r["beta"] for r in rows] == [1.0, 0.5]

@@ -312,26 +312,37 @@ def test_a_validation_rollout_chooses_the_best_checkpoint_by_final_error(tiny_ru
   with compiles_logged() as compiled:
     train(plan=plan, config=config, checkpoint_dir=out)
   assert "jit(_epoch_step)" not in compiled, compiled  # the rollout's length is not an epoch setting
+  # One program validates, the loss and the final error from one rollout (it was two, 230 of the quick job's
+  # 1011 CPU-s of XLA compilation).
+  assert compiled.count("jit(_validation)") == 1, compiled
   validated = [r for r in checkpoints.read_metrics(out) if "validation_loss" in r]
   assert [r["epoch"] for r in validated] == [0, 2, 4]
   assert all(0.0 <= r["validation_success"] <= 1.0 for r in validated)
   best = min(validated, key=lambda r: r["validation_final_error"])
   assert checkpoints.checkpoint_steps(out)["best"] == [best["epoch"]]
-  # The logged error is Table 3's metric of the saved policy: a Python loop of jitted env steps from the
-  # validation states gives the same number.
+  # The logged error is Table 3's metric of the saved policy, and the logged loss eq. (1) over the horizon:
+  # a Python loop of jitted steps of the bare env and of the reward-wrapped one, from the validation states,
+  # gives the same numbers. (The validation's one rollout is longer than the horizon here: 3 < N = 4 steps.)
   params, normalizer, saved, _, epoch = checkpoints.load_policy(out, "best")
   assert epoch == best["epoch"] and saved.best_metric == "validation_final_error"
+  assert config.validation_rollout_steps < config.horizon
   with jax.enable_x64(config.float64):
     trainer = get_trainer(plan, config)
-    env, policy = trainer.env.unwrapped, networks.make_policy(params, normalizer)
-    step = jax.jit(jax.vmap(lambda s: env.step(s, policy(s.obs))))
-    # Jitted: op by op it took ~100 s (a one-off timing, not a bench).
-    state = jax.jit(jax.vmap(env.reset_to))(trainer.validation_states)
-    for _ in range(config.validation_rollout_steps):
-      state = step(state)
-    error = np.linalg.norm(np.asarray(state.obs)[:, :2] - np.asarray(plan.task.goal_pose[:2]), axis=1)
+    wrapped, policy = trainer.env, networks.make_policy(params, normalizer)
+    env = wrapped.unwrapped
+    # Jitted, both envs in one program: op by op it took ~100 s (a one-off timing, not a bench).
+    step = jax.jit(jax.vmap(lambda s, w: (env.step(s, policy(s.obs)), wrapped.step(w, policy(w.obs)))))
+    state, wrapped_state = jax.jit(jax.vmap(lambda x: (env.reset_to(x), wrapped.reset_to(x))))(
+        trainer.validation_states)
+    rewards = []
+    for t in range(config.horizon):
+      state, wrapped_state = step(state, wrapped_state)
+      rewards.append(np.asarray(wrapped_state.reward))
+      if t + 1 == config.validation_rollout_steps:
+        error = np.linalg.norm(np.asarray(state.obs)[:, :2] - np.asarray(plan.task.goal_pose[:2]), axis=1)
   np.testing.assert_allclose(best["validation_final_error"], error.mean(), rtol=1e-9)
   assert best["validation_success"] == np.mean(error < plan.task.goal_threshold)
+  np.testing.assert_allclose(best["validation_loss"], -np.mean(rewards), rtol=1e-9)
   # The best checkpoint would mean something else: a resume refuses another rollout length or none.
   for steps in (4, 0):
     with pytest.raises(BoxstepError, match=r"different config \(validation_rollout_steps\)"):

@@ -36,7 +36,7 @@ import optax
 from brax.training.acme import running_statistics, specs
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from boxstep_brax.env import STATE_SIZE, BoxStepEnv, run_policy
+from boxstep_brax.env import STATE_SIZE, BoxStepEnv
 from boxstep_brax.errors import BoxstepError
 from boxstep_brax.loss import GUIDED, UNGUIDED
 from boxstep_brax.plan import Plan
@@ -113,10 +113,9 @@ class Trainer:
     # The seed's keys and validation states are arguments of the compiled functions, not constants in them:
     # trainers of other seeds share them (`for_seed`; a reproduce over 3 seeds compiled 9 trainers before).
     self.epoch_fn = jax.jit(self._epoch_step)
-    self.validation_loss_fn = jax.jit(self._validation_loss)
     # The rollout's length is static (one compile per length) and not part of the trainer's cache key:
     # runs that differ in it share the compiled epoch.
-    self.validation_final_error_fn = jax.jit(self._validation_final_error, static_argnums=2)
+    self.validation_fn = jax.jit(self._validation, static_argnums=2)
 
   def _seed(self, config: TrainConfig) -> None:
     self.init_key, self.epoch_key = jax.random.split(jax.random.PRNGKey(config.seed))
@@ -141,12 +140,18 @@ class Trainer:
     """(state after one Algorithm 2 epoch, the epoch's metrics)."""
     return self.epoch_fn(state, self.epoch_key, epoch)
 
+  def validation(self, state: TrainState, steps: int):
+    """(validation loss, final error, success) of the validation states, the last two after `steps` control
+    steps (NaN for steps = 0); see `_validation`."""
+    return self.validation_fn(state, self.validation_states, steps)
+
   def validation_loss(self, state: TrainState):
-    """−mean reward of N steps from each validation state (eq. (1) over the horizon)."""
-    return self.validation_loss_fn(state, self.validation_states)
+    """−mean reward of N steps from each validation state (eq. (1) over the horizon), from the program that
+    the run's own validation compiled (the config's validation rollout)."""
+    return self.validation(state, self.config.validation_rollout_steps)[0]
 
   def validation_final_error(self, state: TrainState, steps: int):
-    return self.validation_final_error_fn(state, self.validation_states, steps)
+    return self.validation(state, steps)[1:]
 
   # -- state ----------------------------------------------------------------------------------------
 
@@ -192,18 +197,34 @@ class Trainer:
     losses, terms = self._per_episode(self._episode_loss, params, normalizer, states)
     return jp.mean(losses), jax.tree_util.tree_map(jp.mean, terms)
 
-  def _validation_loss(self, state: TrainState, validation_states):
-    return self._batch_loss(state.params, state.normalizer, validation_states)[0]
+  def _validation(self, state: TrainState, validation_states, steps: int):
+    """(−mean reward of the first N steps, as the epoch's loss but forward only; mean final box distance to
+    the goal after `steps` control steps, Table 3's metric; share of those under the goal threshold) of the
+    validation states rolled out by the policy.
 
-  def _validation_final_error(self, state: TrainState, validation_states, steps: int):
-    """(mean final box distance to the goal, share under the goal threshold) of the validation states
-    rolled out for `steps` control steps by the policy: Table 3's metric, forward only."""
+    One rollout of max(N, steps) steps of the reward-wrapped env gives all three: the wrapper leaves the physics
+    as they are, so the box ends where an unwrapped rollout leaves it. Two programs (an N-step loss and a
+    `steps`-long rollout) took 230 of the quick job's 1011 CPU-s of XLA compilation (2026-12-21)."""
     policy = self.policy_fn(state.params, state.normalizer)
-    env = self.env.unwrapped
-    # BoxStepEnv's own goal_error metric: ‖box position − goal‖ after the last step.
-    error = jax.vmap(lambda x0: run_policy(env, policy, env.reset_to(x0, forward=False), steps).metrics["goal_error"])(
-        validation_states)
-    return jp.mean(error), jp.mean(error < self.task.goal_threshold)
+    env, horizon = self.env, self.config.horizon
+
+    def episode(params, normalizer, x0):
+      del params, normalizer  # in `policy` already
+
+      def body(t, carry):
+        s, reward_sum, error = carry
+        s = env.step(s, policy(s.obs))
+        # BoxStepEnv's own goal_error metric: ‖box position − goal‖ after the step.
+        return (s, reward_sum + jp.where(t < horizon, s.reward, 0.0),
+                jp.where(t == steps - 1, s.metrics["goal_error"], error))
+
+      s0 = env.reset_to(x0, forward=False)
+      nan = jp.full((), jp.nan, s0.reward.dtype)
+      _, reward_sum, error = jax.lax.fori_loop(0, max(horizon, steps), body, (s0, jp.zeros_like(nan), nan))
+      return -reward_sum / horizon, error
+
+    losses, error = self._per_episode(episode, state.params, state.normalizer, validation_states)
+    return jp.mean(losses), jp.mean(error), jp.mean(error < self.task.goal_threshold)
 
   def draw_batch(self, key, state: TrainState):
     """Algorithm 2's batch B for one epoch, and what kind it is."""
@@ -421,9 +442,9 @@ def _warm_start(trainer: Trainer, state: TrainState, params, normalizer) -> Trai
 def validation(trainer: Trainer, state: TrainState, config: TrainConfig) -> dict:
   """The validation figures of `state` (a metrics.jsonl row's validation keys) under the run's `config` (not
   `trainer.config`: runs that differ in the validation rollout's length share a trainer)."""
-  row = {"validation_loss": float(trainer.validation_loss(state))}
+  loss, error, success = trainer.validation(state, config.validation_rollout_steps)
+  row = {"validation_loss": float(loss)}
   if config.validation_rollout_steps:
-    error, success = trainer.validation_final_error(state, config.validation_rollout_steps)
     row.update(validation_final_error=float(error), validation_success=float(success))
   return row
 
