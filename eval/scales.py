@@ -64,9 +64,14 @@ each; results/cpu-2026-12-18-imitation-validation): with 16 validation states 9 
 6.1 s more an iteration alone (the time to the start checkpoint 158.6 → 266.7 s), 30 s over the main job's 16
 iterations, which took 13.4 min in all (bench/RESULTS.md).
 
-The cpu and paper scales' imitation column rolls out 128 episodes an iteration and validates on 256 states (the
-quick scale's 32 and 64). Measured (2026-12-20, 2 CPU cores, the quick scale's column with one epoch, seeds 0-2,
-each start on the same 256 G1 episodes; results/cpu-2026-12-20-imitation-episodes): with 32 and 64, 15 of 768
+The paper scale's imitation column rolls out 512 episodes an iteration and validates on 512 states, the cpu
+scale's 128 and 256, the quick scale's 32 and 64. Measured at 512 and 512 with the paper scale's training
+settings on one H100 (2026-12-21, 3 seeds, each start on the same 1024 G1 episodes;
+results/gpu-h100-2026-12-21-time-to-solve): 2 of 3072 boxes off the goal, 0.0128 ± 0.0032 m over seeds, each
+start checkpoint 147-185 s after `boxstep train` began, ~5 s an iteration; 128 and 256 (the paper scale's
+before) were not run on a GPU.
+On CPU (2026-12-20, 2 cores, the quick scale's column with one epoch, seeds 0-2, each start on the same 256 G1
+episodes; results/cpu-2026-12-20-imitation-episodes): with 32 and 64, 15 of 768
 boxes off the goal, 0.0411 ± 0.0032 m over seeds; with 128 and 256, 3 of 768, 0.0145 ± 0.0076 m, every seed under
 the paper's 0.0305. On another machine (session 36, the same folder), whose runs differ: 9 of 768 against 27,
 0.0324 ± 0.0095 against 0.0619 ± 0.0331 m, and of the two settings the episodes did more (128 episodes with 64
@@ -109,7 +114,7 @@ SCALES: dict[str, dict] = {
     "paper": {
         "train": {"batch_size": 1024, "horizon": 64, "epochs": 1500, "validation_size": 128,
                   "validation_every": 10, "checkpoint_every": 100, "validation_rollout_steps": 750},
-        "imitation": {"imitation_iterations": 24, "imitation_episodes": 128, "validation_size": 256,
+        "imitation": {"imitation_iterations": 24, "imitation_episodes": 512, "validation_size": 512,
                       "relocation_transit_speed": 0.5, "episode_transits": True, "learning_rate": 1e-5,
                       "epochs": 100},
         "seeds": 3,
@@ -121,11 +126,12 @@ SCALES: dict[str, dict] = {
     },
 }
 
-# The quick scale run longer, with the paper scale's imitation column (24 iterations of 128 episodes, validated
-# on 256 states: results/cpu-2026-12-20-imitation-episodes).
+# The quick scale run longer, with the paper scale's imitation column at the episodes and validation states
+# that 2 CPU cores can afford (24 iterations of 128 episodes, validated on 256 states:
+# results/cpu-2026-12-20-imitation-episodes).
 SCALES["cpu"] = dict(copy.deepcopy(SCALES["quick"]),
                      train=dict(SCALES["quick"]["train"], epochs=3000, checkpoint_every=100),
-                     imitation=copy.deepcopy(SCALES["paper"]["imitation"]))
+                     imitation=dict(SCALES["paper"]["imitation"], imitation_episodes=128, validation_size=256))
 
 
 def get_scale(name: str, seeds: int | None = None) -> dict:
