@@ -204,12 +204,12 @@ class Trainer:
 
     One rollout of max(N, steps) steps of the reward-wrapped env gives all three: the wrapper leaves the physics
     as they are, so the box ends where an unwrapped rollout leaves it. Two programs (an N-step loss and a
-    `steps`-long rollout) took 230 of the quick job's 1011 CPU-s of XLA compilation (2026-12-21)."""
-    policy = self.policy_fn(state.params, state.normalizer)
+    `steps`-long rollout) took 230 of the quick job's 1011 CPU-s of XLA compilation (2026-12-21, session 45's
+    fastest main job, results/cpu-quick-2026-12-21-nested-jit/4-nested/compile_log.txt)."""
     env, horizon = self.env, self.config.horizon
 
     def episode(params, normalizer, x0):
-      del params, normalizer  # in `policy` already
+      policy = self.policy_fn(params, normalizer)
 
       def body(t, carry):
         s, reward_sum, error = carry
