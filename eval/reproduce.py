@@ -71,8 +71,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
   p.add_argument("--jobs", type=_positive_int, metavar="J",
                  help="training runs at once, each group of runs that share a compiled trainer in its own process "
                       "(default: on a CPU one per group, up to one more than the cores and as many as the available "
-                      "memory holds at 3.5 GB each beside 1.5 GB for this process; on a GPU 1: each process would "
-                      "take its own share of the GPU's memory)")
+                      "memory holds at 3.5 GB each beside 1.5 GB for this process; on a GPU 1: processes on one "
+                      "card take turns on it and gain nothing, eval/train_runs.py; with J > 1 none preallocates "
+                      "the card's memory)")
   p.add_argument("--resume", action="store_true",
                  help="continue in an existing --out: resume its runs from their checkpoints, redo the rest")
   p.add_argument("--dry-run", action="store_true",
@@ -249,6 +250,10 @@ def _command(args) -> str:
 
 
 def run(args) -> int:
+  if args.jobs is not None and args.jobs > 1:
+    # Worker processes sharing one accelerator: JAX would take 75 % of a GPU's memory for the first process that
+    # starts (this one) and leave the workers none. Set before any JAX backend starts; a user's setting wins.
+    os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
   scale = get_scale(args.scale, args.seeds)
   # Validated before anything is written; the effective settings replace the preset's in the record.
   scale = apply_sets(scale, args.set)

@@ -5,8 +5,10 @@ Runs are grouped by what their trainer compiles (`train.trainer.get_trainer`'s k
 another on one compiled trainer, in one process. Different groups share nothing compiled, so on a CPU they gain
 from running side by side: a trainer's compile (most of a quick-scale run's first two minutes) keeps one core busy
 and leaves the others idle, and a reproduce alone on 2 cores used 1.26 of them on average (2026-12-17, quick
-scale, one group at a time); so on a CPU there may be one process more than the cores (`default_jobs`). On a GPU each
-process would take its own share of the card's memory: one job there, in this process.
+scale, one group at a time); so on a CPU there may be one process more than the cores (`default_jobs`). On a GPU one
+job, in this process: processes on one card take turns on it, and gain nothing together (on an H200, four
+paper-scale training processes had 1.02× one's throughput, each epoch 3.9× as long; 2026-12-21,
+bench/concurrent_runs.py). What does gain there is a wider batch in one program (9 × 1024 states: 6.2×).
 
 This process trains nothing itself when there are workers: a group's runs are evaluated here as soon as it has
 trained, and the tracking baselines with the first, while the others train on. In the quick job the imitation
