@@ -252,7 +252,8 @@ def _command(args) -> str:
 def run(args) -> int:
   if args.jobs is not None and args.jobs > 1:
     # Worker processes sharing one accelerator: JAX would take 75 % of a GPU's memory for the first process that
-    # starts (this one) and leave the workers none. Set before any JAX backend starts; a user's setting wins.
+    # starts (this one), and each worker would ask for as much. Set before any JAX backend starts; a user's
+    # setting wins.
     os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
   scale = get_scale(args.scale, args.seeds)
   # Validated before anything is written; the effective settings replace the preset's in the record.
