@@ -2,8 +2,9 @@
 
 At the paper's |B| = 1024 one run leaves a GPU mostly idle: its DAgger rollout steps a batch of one, |B| steps one
 after another, and its batched steps are small kernels (bench/RESULTS.md: on an H200, 32× the batch cost 2.1× the
-epoch). A reproduction trains nine runs; if P processes on one card each keep most of their speed alone, the nine
-take about the time of one. This measures it, in one call, each P after the other on the same card:
+epoch). A reproduction trains nine runs; if P processes on one card each kept most of their speed alone, the nine
+would take about the time of one. This measures it, in one call, each P after the other on the same card
+(measured on an H200, 2026-12-21: they take turns, four processes 1.02× one's throughput; bench/RESULTS.md):
 
   python bench/concurrent_runs.py --plan plans/box_step.npz --procs 1 3 9 --budget 150 --out /tmp/conc
 
@@ -57,6 +58,7 @@ def launch(plan: str, config_path: Path, out: Path, procs: int, budget: float) -
                str(run_dir), "--config", str(config_path), "--set", f"seed={i}", "--set", f"time_budget_s={budget}",
                "--no-progress"]
     running.append(subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env))
+    log.close()  # the child holds its own copy
   return running
 
 
@@ -134,7 +136,11 @@ def main(argv=None) -> int:
   p.add_argument("--out", required=True, help="a directory for the runs and their logs (must not exist)")
   p.add_argument("--results", default=None, help="the results file to append to (default bench/results.jsonl)")
   args = p.parse_args(argv)
+  if min(args.procs) < 1:
+    p.error(f"--procs: each must be >= 1, got {args.procs}")
   out = Path(args.out)
+  if out.exists():
+    p.error(f"--out {out}: already exists; it names a new directory for the runs")
   out.mkdir(parents=True)
   os.environ["XLA_PYTHON_CLIENT_PREALLOCATE"] = "false"  # this process's JAX, if anything starts it
   config = paper_settings(args.set)
