@@ -5,8 +5,9 @@
 # Here, first: bash bench/device_wheels.sh (mujoco and our extra dependencies at the venv's versions)
 # Then a device call, carrying .whl (and .gpu_carry, made by unpacking the last call's paper_gpu.tgz there, when the
 # machine is a fresh one):  [SCALE=paper] [SEEDS=3] [JOBS=1] bash bench/gpu_reproduce.sh [TIME_BUDGET_S] [TIMEOUT_S]
-# JOBS > 1 puts that many training processes on the card (`boxstep reproduce --jobs`); they take turns on it and
-# gain nothing (bench/concurrent_runs.py, 2026-12-21: 1.02× on an H200 with four). A warm machine keeps
+# Each column's seeds train as one program (`boxstep reproduce --seeds-together`, its default on a GPU). JOBS > 1
+# puts that many training processes on the card (`--jobs`); they take turns on it and gain nothing
+# (bench/concurrent_runs.py, 2026-12-21: 1.02× on an H200 with four). A warm machine keeps
 # runs/paper_gpu and the compilation cache between calls; a fresh one starts from .gpu_carry/paper_gpu.tgz (and
 # .gpu_carry/jax_cache.tgz) if they are there, else from the plan. TIME_BUDGET_S
 # counts from a run's first epoch (after its imitation start, for that column) and includes the compiles, so give

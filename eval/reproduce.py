@@ -18,7 +18,9 @@ random weights as the paper does.
   DIR/reproduce.json              the command, the scale preset, hardware, wall time per stage
 
 The runs train side by side on a CPU (`--jobs`, eval/train_runs.py): each group of runs that share a compiled
-trainer in a worker process of its own, while this process tracks and evaluates.
+trainer in a worker process of its own, while this process tracks and evaluates. On an accelerator each column's
+seeds train as one program instead (`--seeds-together`, train.trainer.train_together): processes take turns on a
+card, and a wider batch is nearly free there.
 
 `--resume` continues in an existing DIR: the plan is read from DIR/plan.npz, each run in DIR/runs/ continues
 from its latest checkpoint (`boxstep train --resume`; a finished run trains no more), a missing run is
@@ -74,6 +76,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                       "memory holds at 3.5 GB each beside 1.5 GB for this process; on a GPU 1: processes on one "
                       "card take turns on it and gain nothing, eval/train_runs.py; with J > 1 none preallocates "
                       "the card's memory)")
+  p.add_argument("--seeds-together", action=argparse.BooleanOptionalAction, default=None,
+                 help="train each column's seeds as one program (train.trainer.train_together: the same runs "
+                      "but for float rounding, one vmapped epoch for all seeds); default on an accelerator, where "
+                      "processes take turns on "
+                      "the card and a wider batch is nearly free, and off on a CPU")
   p.add_argument("--resume", action="store_true",
                  help="continue in an existing --out: resume its runs from their checkpoints, redo the rest")
   p.add_argument("--dry-run", action="store_true",
@@ -244,6 +251,8 @@ def _command(args) -> str:
     parts.append("--no-progress")
   if args.jobs is not None:
     parts += ["--jobs", str(args.jobs)]
+  if args.seeds_together is not None:
+    parts.append("--seeds-together" if args.seeds_together else "--no-seeds-together")
   if args.resume:
     parts.append("--resume")
   return shlex.join(parts)
@@ -296,11 +305,13 @@ def run(args) -> int:
   from eval.train_runs import available_memory_bytes, default_jobs, train_runs, training_groups
   memory = available_memory_bytes()
   jobs = args.jobs or default_jobs(len(training_groups(configs)), memory)
+  together = jax.default_backend() != "cpu" if args.seeds_together is None else args.seeds_together
   print(f"boxstep reproduce, scale {scale['name']} on {hw}:")
   print(json.dumps({k: v for k, v in scale.items() if k != "name"}, sort_keys=True))
   from boxstep_brax.provenance import stack_versions
   record = {"command": _command(args), "argv": sys.argv, "cwd": os.getcwd(), "scale": scale, "hardware": hw,
-            "versions": stack_versions(), "jobs": jobs, "available_memory_bytes": memory,
+            "versions": stack_versions(), "jobs": jobs, "seeds_together": together,
+            "available_memory_bytes": memory,
             "devices": [str(d) for d in jax.devices()], "stage_wall_s": stages.seconds,
             "stages_inside_train": ["baselines", "evaluate"], "finished": False}
   if earlier is not None:
@@ -339,7 +350,8 @@ def run(args) -> int:
   run_dirs = {key: out / "runs" / f"{key[0]}_s{key[1]}" for key in configs}
   group_keys = training_groups(configs)
   groups = [[(key[0], configs[key], run_dirs[key]) for key in group] for group in group_keys]
-  print(f"      {len(groups)} compiled trainer(s), {min(jobs, len(groups))} process(es) at once", flush=True)
+  print(f"      {len(groups)} compiled trainer(s), {min(jobs, len(groups))} process(es) at once"
+        + (", each column's seeds as one program" if together and scale["seeds"] > 1 else ""), flush=True)
   from eval.baselines import PDGains, baseline_metrics, run_baselines
   from eval.evaluate import evaluate_policy, run_report
   from train.checkpoints import load_policy
@@ -377,7 +389,7 @@ def run(args) -> int:
       for key in group_keys[position]:
         evaluate_run(*key)
 
-  train_runs(plan, groups, jobs, args.no_progress, on_trained)
+  train_runs(plan, groups, jobs, args.no_progress, on_trained, together)
   from train.checkpoints import read_metrics
   # Each run's whole log, the epochs of earlier invocations included.
   histories = {kind: [read_metrics(run_dirs[kind, seed]) for seed in range(scale["seeds"])] for kind, _ in KINDS}

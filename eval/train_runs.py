@@ -8,7 +8,8 @@ and leaves the others idle, and a reproduce alone on 2 cores used 1.26 of them o
 scale, one group at a time); so on a CPU there may be one process more than the cores (`default_jobs`). On a GPU one
 job, in this process: processes on one card take turns on it, and gain nothing together (on an H200, four
 paper-scale training processes had 1.02× one's throughput, each epoch 3.9× as long; 2026-12-21,
-bench/concurrent_runs.py). What does gain there is a wider batch in one program (9 × 1024 states: 6.2×).
+bench/concurrent_runs.py). What does gain there is a wider batch in one program (9 × 1024 states: 6.2×), so a
+group's runs that differ only in their seed can train as one program (`seed_batches`, `train_several`).
 
 This process trains nothing itself when there are workers: a group's runs are evaluated here as soon as it has
 trained, and the tracking baselines with the first, while the others train on. In the quick job the imitation
@@ -85,9 +86,11 @@ def available_memory_bytes() -> float | None:
   return None
 
 
-def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool, on_trained=None) -> None:
+def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool, on_trained=None,
+               together: bool = False) -> None:
   """Trains every run of `runs` (groups of (label, config, run_dir)), `jobs` groups at a time: in this process
-  when jobs is 1, else each group in a worker process while this one waits. `on_trained(i)` is called in this
+  when jobs is 1, else each group in a worker process while this one waits; with `together`, the runs of a group
+  that differ only in their seed as one program (`seed_batches`). `on_trained(i)` is called in this
   process as soon as group i has trained: with workers, while the other groups train on (reproduce evaluates a
   group's runs then, off the critical path). A run that fails does not stop the others' training (their
   `on_trained` is skipped from then on); the first failure is raised when all have stopped, a worker process that
@@ -95,7 +98,7 @@ def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool, on_t
   trained = on_trained or (lambda position: None)
   if jobs <= 1 or len(runs) <= 1:
     for position, group in enumerate(runs):
-      train_group(plan, group, no_progress, position)
+      train_group(plan, group, no_progress, position, together)
       trained(position)
     return
   todo = deque(enumerate(runs))
@@ -112,7 +115,7 @@ def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool, on_t
         # A free worker gets its next group before the callbacks, which can take a while.
         while todo and len(running) < workers:
           position, group = todo.popleft()
-          running[pool.submit(train_group, plan, group, no_progress, position)] = position
+          running[pool.submit(train_group, plan, group, no_progress, position, together)] = position
         if finished:
           trained(finished.popleft())
           continue
@@ -149,13 +152,40 @@ def _reportable(e: BaseException) -> BaseException:
                       "process); every run's checkpoints are intact: continue with --resume")
 
 
-def train_group(plan, group: list[tuple], no_progress: bool, position: int = 0) -> None:
+def seed_batches(group: list[tuple]) -> list[list[tuple]]:
+  """`group`'s runs in batches to train as one program each (`train.trainer.train_together`), in first-seen
+  order: runs of one kind whose configs differ only in their seed, without an imitation start, and all new or
+  all at the same latest checkpoint (a resumed reproduce whose runs stopped at different epochs trains them one
+  by one); every other run a batch of its own."""
+  import json
+
+  from train.checkpoints import checkpoint_steps
+
+  def state(run_dir):
+    if not (run_dir / "config.json").is_file():
+      return "new"
+    return max(checkpoint_steps(run_dir)["latest"], default=-1)
+
+  batches: dict = {}
+  for label, config, run_dir in group:
+    key = (label, json.dumps(config.model_dump(mode="json", exclude={"seed"}), sort_keys=True), state(run_dir))
+    if config.imitation_iterations:
+      key = (key, run_dir)  # alone
+    batches.setdefault(key, []).append((label, config, run_dir))
+  return list(batches.values())
+
+
+def train_group(plan, group: list[tuple], no_progress: bool, position: int = 0, together: bool = False) -> None:
   in_worker = multiprocessing.parent_process() is not None
   if in_worker:  # Ctrl-C interrupts a worker's training (train.trainer saves the last epoch), not its idling
     signal.signal(signal.SIGINT, signal.default_int_handler)
   try:
-    for label, config, run_dir in group:
-      train_one(plan, config, run_dir, no_progress, label, position)
+    for batch in seed_batches(group) if together else [[run] for run in group]:
+      if len(batch) == 1:
+        label, config, run_dir = batch[0]
+        train_one(plan, config, run_dir, no_progress, label, position)
+      else:
+        train_several(plan, batch, no_progress, position)
   except KeyboardInterrupt:
     if in_worker and not multiprocessing.parent_process().is_alive():
       # The main process died (the SIGTERM of _worker_init) and the run is saved. A pool worker would wait for its
@@ -179,13 +209,9 @@ def _worker_init() -> None:
   quiet_orbax()
 
 
-def train_one(plan, config, run_dir: Path, no_progress: bool, kind: str, position: int = 0) -> None:
-  """One run, as `boxstep train --out run_dir` would train it (continued if run_dir holds one)."""
+def _progress_bar(label: str, config, no_progress: bool, position: int):
+  """A run's tqdm bar and its progress function (a line every 25 epochs instead, with `no_progress`)."""
   from tqdm import tqdm
-
-  from train.trainer import train
-
-  label = f"{kind} seed {config.seed}"
   bar = tqdm(total=config.epochs, desc=f"      {label}", unit="epoch", disable=no_progress, dynamic_ncols=True,
              file=sys.stderr, position=position)
 
@@ -197,6 +223,41 @@ def train_one(plan, config, run_dir: Path, no_progress: bool, kind: str, positio
       if "validation_final_error" in row:
         val += f", final error {row['validation_final_error']:.3g} m"
       print(f"      {label} epoch {epoch}: loss {row['loss']:.4g}{val}", flush=True)
+  return bar, progress
+
+
+def _epochs_done(run_dir: Path) -> int:
+  from train.checkpoints import checkpoint_steps
+  return max(checkpoint_steps(run_dir)["latest"], default=-1) + 1
+
+
+def train_several(plan, batch: list[tuple], no_progress: bool, position: int = 0) -> None:
+  """Runs that differ only in their seed (a `seed_batches` batch), trained as one program
+  (`train.trainer.train_together`), continued if their directories hold them."""
+  from train.trainer import train_together
+
+  resume = (batch[0][2] / "config.json").is_file()
+  bars = [_progress_bar(f"{kind} seed {config.seed}", config, no_progress, position + i)
+          for i, (kind, config, _) in enumerate(batch)]
+  if resume:
+    for (bar, _), (_, _, run_dir) in zip(bars, batch):
+      bar.update(_epochs_done(run_dir))
+  if no_progress:
+    print(f"      {batch[0][0]} seeds {', '.join(str(c.seed) for _, c, _ in batch)}: trained together, as one "
+          "program", flush=True)
+  try:
+    train_together(plan, [c for _, c, _ in batch], [d for _, _, d in batch], [fn for _, fn in bars], resume=resume)
+  finally:
+    for bar, _ in bars:
+      bar.close()
+
+
+def train_one(plan, config, run_dir: Path, no_progress: bool, kind: str, position: int = 0) -> None:
+  """One run, as `boxstep train --out run_dir` would train it (continued if run_dir holds one)."""
+  from train.trainer import train
+
+  label = f"{kind} seed {config.seed}"
+  bar, progress = _progress_bar(label, config, no_progress, position)
 
   def imitation(row):
     if no_progress or row["iteration"] + 1 == config.imitation_iterations:
@@ -205,8 +266,7 @@ def train_one(plan, config, run_dir: Path, no_progress: bool, kind: str, positio
 
   resume = (run_dir / "config.json").is_file()
   if resume:
-    from train.checkpoints import checkpoint_steps
-    bar.update(max(checkpoint_steps(run_dir)["latest"], default=-1) + 1)
+    bar.update(_epochs_done(run_dir))
   try:
     train(plan=plan, config=config, progress_fn=progress, checkpoint_dir=run_dir, resume=resume,
           imitation_fn=imitation)

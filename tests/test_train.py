@@ -16,7 +16,7 @@ from boxstep_brax.geometry import finger_on_pushing_side
 from train import checkpoints, networks
 from train.config import TrainConfig
 from train.reset import MAX_BOX_SPEED, dagger_batch, trim_length
-from train.trainer import Trainer, compiled_settings, get_trainer, mean_of_finite_episodes, train
+from train.trainer import Trainer, compiled_settings, get_trainer, mean_of_finite_episodes, train, train_together
 
 from jax_compiles import compiles_logged
 from plans import step_plan
@@ -210,6 +210,53 @@ def test_interrupted_and_resumed_equals_uninterrupted(tiny_run, plan, tmp_path):
   # One compiled epoch function for fresh, restored, DAgger and sampled epochs alike: tiny_run compiled it,
   # and neither the interrupted run nor its resume compiles it again.
   assert "jit(_epoch_step)" not in compiled, compiled
+
+
+def test_seeds_trained_together_equal_each_seed_trained_alone(tiny_run, plan, tmp_path):
+  # One program for both seeds (the vmapped epoch); each run as `train` writes it, and as the seed alone trains
+  # (its own batches, DAgger draws and updates) but for float32 rounding of the policy.
+  out0, config, params0, metrics0 = tiny_run
+  config1 = TrainConfig(**dict(TINY, seed=1))
+  out1 = tmp_path / "alone1"
+  _, params1, metrics1 = train(plan=plan, config=config1, checkpoint_dir=out1)  # tiny_run's trainer, another seed
+  dirs = [tmp_path / "s0", tmp_path / "s1"]
+  together = train_together(plan, [config, config1], dirs)
+  for (_, params, metrics), (ref_params, ref) in zip(together, [(params0, metrics0), (params1, metrics1)]):
+    rows, ref_rows = metrics["history"], ref["history"]
+    assert [r["epoch"] for r in rows] == list(range(config.epochs))
+    assert [r["dagger"] for r in rows] == [r["dagger"] for r in ref_rows]
+    for key in ("loss", "grad_norm", "validation_loss"):
+      np.testing.assert_allclose([r.get(key, np.nan) for r in rows], [r.get(key, np.nan) for r in ref_rows],
+                                 rtol=1e-4, err_msg=key)
+    for a, b in zip(jax.tree_util.tree_leaves(params["policy"]), jax.tree_util.tree_leaves(ref_params["policy"])):
+      np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-6)
+    assert metrics["best_epoch"] == ref["best_epoch"] and metrics["stopped_by"] == "epochs"
+  assert metrics0["history"][0]["loss"] != metrics1["history"][0]["loss"]  # two runs, not one twice
+  for d, alone in zip(dirs, (out0, out1)):
+    assert checkpoints.checkpoint_steps(d) == checkpoints.checkpoint_steps(alone)
+    assert len(checkpoints.read_metrics(d)) == config.epochs
+    restored = checkpoints.load_policy(d, "latest")
+    assert restored[4] == config.epochs - 1
+
+
+def test_runs_trained_together_differ_only_in_their_seed_and_resume_from_one_epoch(tiny_run, plan, tmp_path):
+  _, config, _, _ = tiny_run
+  a, b = tmp_path / "a", tmp_path / "b"
+  for configs, match in (([config, TrainConfig(**dict(TINY, seed=1, learning_rate=1e-3))], "equal but for the seed"),
+                         ([config, config], "a seed of its own"),
+                         ([TrainConfig(**dict(TINY, seed=s, imitation_iterations=1, relocation_transit_speed=0.5,
+                                              validation_rollout_steps=4)) for s in (0, 1)], "imitation start")):
+    with pytest.raises(BoxstepError, match=match):
+      train_together(plan, configs, [a, b])
+  assert not a.exists() and not b.exists()
+  # Runs at different epochs (checkpoints at epochs 1 and 3) are not continued together, and left as they were.
+  config1 = TrainConfig(**dict(TINY, seed=1))
+  train(plan=plan, config=config, checkpoint_dir=a, stop_after=2)
+  train(plan=plan, config=config1, checkpoint_dir=b, stop_after=4)
+  before = [(checkpoints.checkpoint_steps(d), checkpoints.read_metrics(d)) for d in (a, b)]
+  with pytest.raises(BoxstepError, match=r"epochs \[1, 3\]"):
+    train_together(plan, [config, config1], [a, b], resume=True)
+  assert [(checkpoints.checkpoint_steps(d), checkpoints.read_metrics(d)) for d in (a, b)] == before
 
 
 @pytest.mark.parametrize("resume", [False, True])

@@ -104,3 +104,25 @@ def test_on_trained_follows_each_group_in_one_process(tmp_path):
   called = []
   train_runs(None, [[], []], jobs=1, no_progress=True, on_trained=called.append)
   assert called == [0, 1]
+
+
+def test_seed_batches_put_a_columns_seeds_in_one_program_and_imitation_runs_alone(tmp_path):
+  from eval.train_runs import seed_batches
+  configs = run_configs(get_scale("paper"))  # 3 seeds × guided, unguided, guided from the imitation start
+  for group in training_groups(configs):
+    runs = [(kind, configs[kind, seed], tmp_path / f"{kind}_s{seed}") for kind, seed in group]
+    batches = seed_batches(runs)
+    if group[0][0] == "guided_imitation":
+      assert batches == [[run] for run in runs]
+    else:
+      assert batches == [runs]
+  # A run already begun (here, its directory made and no checkpoint yet) does not join new ones.
+  kind_runs = [("guided", configs["guided", s], tmp_path / f"g{s}") for s in range(3)]
+  (tmp_path / "g1").mkdir()
+  (tmp_path / "g1" / "config.json").write_text("{}")
+  assert seed_batches(kind_runs) == [[kind_runs[0], kind_runs[2]], [kind_runs[1]]]
+  # Runs of two kinds, even of one compiled trainer (the test scale's guided columns), are two programs.
+  test = run_configs(get_scale("test", 2))
+  group = [(k, test[k, s], tmp_path / f"t{k}{s}") for k, s in training_groups(test)[0]]
+  assert [[r[0] for r in b] for b in seed_batches(group)] == [["guided", "guided"], ["guided_imitation"],
+                                                              ["guided_imitation"]]

@@ -116,6 +116,10 @@ class Trainer:
     # The rollout's length is static (one compile per length) and not part of the trainer's cache key:
     # runs that differ in it share the compiled epoch.
     self.validation_fn = jax.jit(self._validation, static_argnums=2)
+    # Several seeds' epochs as one program (`train_together`): their states and epoch keys stacked on a leading
+    # axis. Each seed keeps its own draw of DAgger or sampled batch, so under vmap the lax.cond between them
+    # computes both every epoch.
+    self.seeds_epoch_fn = jax.jit(jax.vmap(self._epoch_step, in_axes=(0, 0, None)))
 
   def _seed(self, config: TrainConfig) -> None:
     self.init_key, self.epoch_key = jax.random.split(jax.random.PRNGKey(config.seed))
@@ -408,6 +412,94 @@ def train(environment=None, plan: Plan | None = None, config: TrainConfig | None
                   imitation_fn)
 
 
+def train_together(plan: Plan, configs: list[TrainConfig], checkpoint_dirs: list[str | Path],
+                   progress_fns: list[Callable[[int, dict], None]] | None = None, resume: bool = False) -> list:
+  """Runs whose configs differ only in their seed, trained as one program: each epoch is one call of the seeds'
+  vmapped Algorithm 2 epoch (`Trainer.seeds_epoch_fn`), each seed with its own parameters, optimizer state,
+  batches and DAgger draws, and each run's directory as `train` writes it. The runs equal those trained alone
+  but for float rounding (the float32 policy's matrix products are batched), which contact can amplify: in a
+  two-seed `reproduce --scale test` (K = 1) the guided run equalled its run alone to ~1e-9 over epochs 0-2, and its
+  epoch-3 DAgger batch came out otherwise (loss 4.04 against 4.39; 2026-12-21). tests/test_train.py holds the
+  equality at K = 2. Why: on a GPU, processes side by side take turns on the card,
+  while nine runs' worth of states in one program cost 1.45× one run's epoch (bench/RESULTS.md, 2026-12-21).
+
+  Each run's env_steps_per_s is its own |B|·N over the joint epoch's seconds. No imitation start and no warm
+  start (train them alone). With `resume`, every run continues from its latest checkpoint, and all must be at the
+  same epoch. A Ctrl-C saves every run's last epoch. Returns `train`'s (make_policy, params, metrics) per run.
+  """
+  if not configs or len(configs) != len(checkpoint_dirs):
+    raise BoxstepError("train_together: one checkpoint directory per config, at least one")
+  others = {json.dumps(c.model_dump(mode="json", exclude={"seed"}), sort_keys=True) for c in configs}
+  if len(others) > 1:
+    raise BoxstepError("train_together: the runs' configs must be equal but for the seed")
+  seeds = [c.seed for c in configs]
+  if len(set(seeds)) < len(seeds):
+    raise BoxstepError(f"train_together: each run needs a seed of its own, got {seeds}")
+  if configs[0].imitation_iterations:
+    raise BoxstepError("train_together: runs with an imitation start (imitation_iterations > 0) train alone")
+  progress_fns = progress_fns or [lambda *_: None] * len(configs)
+  with jax.enable_x64(configs[0].float64):
+    return _train_together(plan, configs, [Path(d) for d in checkpoint_dirs], progress_fns, resume)
+
+
+def _train_together(plan, configs, checkpoint_dirs, progress_fns, resume):
+  for d, c in zip(checkpoint_dirs, configs):  # every target checked before any is written
+    checkpoints.check_run_target(d, c, plan, resume)
+  trainers = [get_trainer(plan, c) for c in configs]
+  states = [tr.init_state() for tr in trainers]
+  runs = [checkpoints.RunDirectory(d, c, plan, resume=resume) for d, c in zip(checkpoint_dirs, configs)]
+  try:
+    if resume:
+      restored = [run.restore_latest(state) for run, state in zip(runs, states)]
+      states = [state for state, _ in restored]
+      if len({last for _, last in restored}) > 1:
+        raise BoxstepError("train_together --resume: the runs' latest checkpoints are at epochs "
+                           f"{[last for _, last in restored]}; runs trained together continue from one epoch "
+                           "(resume them one by one)")
+      start_epoch = restored[0][1] + 1
+    else:
+      start_epoch = 0
+  except BaseException:
+    for run in runs:
+      run.close()
+    raise
+  books = [_RunBook(tr, c, run, fn, start_epoch) for tr, c, run, fn in zip(trainers, configs, runs, progress_fns)]
+  config = configs[0]
+  stacked = jax.tree_util.tree_map(lambda *leaves: jp.stack(leaves), *states)
+  keys = jp.stack([tr.epoch_key for tr in trainers])
+  t_start = time.perf_counter()
+  stopped_by = "epochs"
+  interrupt = _GracefulInterrupt()
+  try:
+    for epoch in range(start_epoch, config.epochs):
+      interrupt.check()
+      t0 = time.perf_counter()
+      new_stacked, metrics = trainers[0].seeds_epoch_fn(stacked, keys, epoch)
+      metrics = jax.device_get(metrics)
+      rows = [_host({k: v[i] for k, v in metrics.items()}) for i in range(len(configs))]
+      new_states = [jax.tree_util.tree_map(lambda x: x[i], new_stacked) for i in range(len(configs))]  # noqa: B023
+      stacked, states = new_stacked, new_states
+      for book in books:
+        book.last_epoch = epoch
+      seconds, elapsed = time.perf_counter() - t0, time.perf_counter() - t_start
+      out_of_time = [book.record(epoch, state, row, seconds, elapsed)
+                     for book, state, row in zip(books, states, rows)]
+      interrupt.check()
+      for book, state in zip(books, states):
+        book.check_finite(state, epoch)
+      if any(out_of_time):
+        stopped_by = "time_budget"
+        break
+  except KeyboardInterrupt:
+    saved = [book.interrupted(state) for book, state in zip(books, states)]
+    raise KeyboardInterrupt(f"{saved[0]} (each of the {len(books)} runs trained together)") from None
+  finally:
+    interrupt.restore()
+    for run in runs:
+      run.close()
+  return [book.result(state, stopped_by) for book, state in zip(books, states)]
+
+
 def _check_same_inputs(config: TrainConfig, params, normalizer, source: str) -> None:
   if (widths := networks.hidden_sizes_of(params)) != config.hidden_sizes:
     raise BoxstepError(f"--init-from {source}: that run's policy has hidden layers "
@@ -513,12 +605,8 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_f
     state, last = run.restore_latest(state)
     start_epoch = last + 1
 
-  history: list[dict] = []
-  best = run.best_value() if run is not None else float("inf")
-  best_epoch = run.best.best_step() if run is not None else None
+  book = _RunBook(trainer, config, run, progress_fn, start_epoch)
   t_start = time.perf_counter()
-  last_epoch = start_epoch - 1
-  skipped_total = 0
   end = config.epochs if stop_after is None else min(config.epochs, start_epoch + stop_after)
   stopped_by = "epochs" if end == config.epochs else "stop_after"
   interrupt = _GracefulInterrupt()
@@ -528,50 +616,85 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_f
       t0 = time.perf_counter()
       new_state, metrics = trainer.epoch_step(state, epoch)
       row = _host(metrics)
-      state, last_epoch = new_state, epoch
-      dt = time.perf_counter() - t0
-      skipped_total += row["skipped"]
-      elapsed = time.perf_counter() - t_start
-      row.update(epoch=epoch, wall_time=round(elapsed, 3),
-                 env_steps_per_s=config.batch_size * config.horizon / dt, skipped_total=skipped_total)
-      out_of_time = config.time_budget_s is not None and elapsed >= config.time_budget_s
-      final = epoch == config.epochs - 1 or out_of_time
-      validate = epoch % config.validation_every == 0 or final
-      if validate:
-        row.update(validation(trainer, state, config))
-      history.append(row)
-      if run is not None:
-        run.log(row)
-        if validate and row[config.best_metric] < best:  # a NaN is never the best
-          best, best_epoch = row[config.best_metric], epoch
-          run.save_best(epoch, state, best)
-        if (epoch + 1) % config.checkpoint_every == 0 or final:
-          run.save_latest(epoch, state)
-      progress_fn(epoch, row)
+      state, book.last_epoch = new_state, epoch
+      out_of_time = book.record(epoch, state, row, time.perf_counter() - t0, time.perf_counter() - t_start)
       interrupt.check()
-      if int(state.nonfinite_in_a_row) >= config.max_nonfinite_in_a_row:
-        raise BoxstepError(f"train: {config.max_nonfinite_in_a_row} non-finite losses or gradients in a row "
-                           f"at epoch {epoch}; stopped (parameters were left at their last finite values"
-                           + (f", checkpoints in {run.path / 'checkpoints'} are intact)" if run else ")"))
+      book.check_finite(state, epoch)
       if out_of_time:
         stopped_by = "time_budget"
         break
   except KeyboardInterrupt:
-    # Ctrl-C: keep what the completed epochs learnt, so that --resume loses nothing.
-    if run is not None and last_epoch >= start_epoch:
-      run.save_latest(last_epoch, state)
-      raise KeyboardInterrupt(f"interrupted after epoch {last_epoch}; checkpoint saved, continue with "
-                              "--resume") from None
-    if run is not None:
-      raise KeyboardInterrupt(f"interrupted in epoch {start_epoch}, before it finished; the run's checkpoints "
-                              "are as they were, continue with --resume") from None
-    raise
+    saved = book.interrupted(state)
+    if saved is None:
+      raise
+    raise saved from None
   finally:
     interrupt.restore()
     if run is not None:
       run.close()
-  params = {"policy": state.params, "normalizer": state.normalizer if config.normalize_observations else None}
-  make = lambda p: networks.make_policy(p["policy"], p["normalizer"])  # noqa: E731
-  # best_epoch/best: the run's best checkpoint (earlier calls of a resumed run included); None/inf without one.
-  return make, params, {"history": history, "last_epoch": last_epoch, "stopped_by": stopped_by,
-                        "best_epoch": best_epoch, "best": best}
+  return book.result(state, stopped_by)
+
+
+class _RunBook:
+  """One run's bookkeeping after each epoch, the same for a run trained alone (`_train`) and for one of several
+  trained as one program (`_train_together`): its metrics row, validation, best and latest checkpoints, progress,
+  the stop on non-finite epochs, and what a Ctrl-C saves."""
+
+  def __init__(self, trainer: Trainer, config: TrainConfig, run, progress_fn, start_epoch: int):
+    self.trainer, self.config, self.run, self.progress_fn = trainer, config, run, progress_fn
+    self.history: list[dict] = []
+    self.best = run.best_value() if run is not None else float("inf")
+    self.best_epoch = run.best.best_step() if run is not None else None
+    self.start_epoch, self.last_epoch = start_epoch, start_epoch - 1
+    self.skipped_total = 0
+
+  def record(self, epoch: int, state: TrainState, row: dict, seconds: float, elapsed: float) -> bool:
+    """Books `epoch` (the caller has set `last_epoch` to it with the state), done in `seconds` (`elapsed` since
+    the loop began), with its state and host metrics `row`; True if the run's time budget is spent."""
+    config, run = self.config, self.run
+    self.skipped_total += row["skipped"]
+    row.update(epoch=epoch, wall_time=round(elapsed, 3),
+               env_steps_per_s=config.batch_size * config.horizon / seconds, skipped_total=self.skipped_total)
+    out_of_time = config.time_budget_s is not None and elapsed >= config.time_budget_s
+    final = epoch == config.epochs - 1 or out_of_time
+    validate = epoch % config.validation_every == 0 or final
+    if validate:
+      row.update(validation(self.trainer, state, config))
+    self.history.append(row)
+    if run is not None:
+      run.log(row)
+      if validate and row[config.best_metric] < self.best:  # a NaN is never the best
+        self.best, self.best_epoch = row[config.best_metric], epoch
+        run.save_best(epoch, state, self.best)
+      if (epoch + 1) % config.checkpoint_every == 0 or final:
+        run.save_latest(epoch, state)
+    self.progress_fn(epoch, row)
+    return out_of_time
+
+  def check_finite(self, state: TrainState, epoch: int) -> None:
+    config, run = self.config, self.run
+    if int(state.nonfinite_in_a_row) >= config.max_nonfinite_in_a_row:
+      raise BoxstepError(f"train: {config.max_nonfinite_in_a_row} non-finite losses or gradients in a row "
+                         f"at epoch {epoch}; stopped (parameters were left at their last finite values"
+                         + (f", checkpoints in {run.path / 'checkpoints'} are intact)" if run else ")"))
+
+  def interrupted(self, state: TrainState) -> KeyboardInterrupt | None:
+    """A Ctrl-C: what the completed epochs learnt (`state`, the last epoch's) saved, so that --resume loses
+    nothing; the interruption to raise (None without a run directory: the Ctrl-C as it came)."""
+    run, last = self.run, self.last_epoch
+    if run is not None and last >= self.start_epoch:
+      run.save_latest(last, state)
+      return KeyboardInterrupt(f"interrupted after epoch {last}; checkpoint saved, continue with --resume")
+    if run is not None:
+      return KeyboardInterrupt(f"interrupted in epoch {self.start_epoch}, before it finished; the run's "
+                               "checkpoints are as they were, continue with --resume")
+    return None
+
+  def result(self, state: TrainState, stopped_by: str):
+    """`train`'s return value: (make_policy, params, metrics)."""
+    config = self.config
+    params = {"policy": state.params, "normalizer": state.normalizer if config.normalize_observations else None}
+    make = lambda p: networks.make_policy(p["policy"], p["normalizer"])  # noqa: E731
+    # best_epoch/best: the run's best checkpoint (earlier calls of a resumed run included); None/inf without one.
+    return make, params, {"history": self.history, "last_epoch": self.last_epoch, "stopped_by": stopped_by,
+                          "best_epoch": self.best_epoch, "best": self.best}
