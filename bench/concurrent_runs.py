@@ -14,7 +14,8 @@ checkpoints past the first (they would time something else). An epoch's seconds 
 (|B|·N / env_steps_per_s: the epoch alone, no validation). Only the epochs inside the window when all P
 processes were training count (the wall_time of each run's second epoch to the earliest last epoch), so no
 process is timed while the others compile or have stopped. The epoch time is ε-weighted as in train_bench.py
-(0.625 of the DAgger epoch's median, 0.375 of the sampled one's): what a long run averages. The figure is the
+(the config's dagger_prob, 0.625 at the paper's setting, of the DAgger epoch's median, the rest of the sampled
+one's): what a long run averages. The figure is the
 aggregate throughput, P·|B|·N / epoch time, and its ratio to P = 1's in the same call.
 
 The processes share a persistent compilation cache (JAX_COMPILATION_CACHE_DIR, default /tmp/jax_cache), so
@@ -35,9 +36,6 @@ import sys
 import threading
 import time
 from pathlib import Path
-
-EPSILON = 0.625  # the paper's DAgger share of epochs (Algorithm 2), as TrainConfig holds it
-
 
 def paper_settings(extra: list[str]) -> dict:
   from eval.scales import get_scale
@@ -119,7 +117,7 @@ def measure(plan: str, config: dict, config_path: Path, out: Path, procs: int, b
             "peak_gpu_memory_mib": max(samples) if samples else None}
   if dagger and sampled:
     d, s = statistics.median(dagger), statistics.median(sampled)
-    epoch = EPSILON * d + (1 - EPSILON) * s
+    epoch = config["dagger_prob"] * d + (1 - config["dagger_prob"]) * s
     result.update(dagger_epoch_s=round(d, 4), sampled_epoch_s=round(s, 4), epoch_s=round(epoch, 4),
                   aggregate_env_steps_per_s=round(procs * b * n / epoch))
   return result

@@ -26,7 +26,6 @@ SIGTERM (Linux), saves likewise and exits.
 
 from __future__ import annotations
 
-import json
 import multiprocessing
 import os
 import signal
@@ -158,10 +157,11 @@ def seed_batches(group: list[tuple]) -> list[list[tuple]]:
   order: runs of one kind whose configs differ only in their seed, without an imitation start, and all new or
   all at the same latest checkpoint (a resumed reproduce whose runs stopped at different epochs trains them one
   by one); every other run a batch of its own."""
+  from train.trainer import settings_but_seed
   batches: dict = {}
   for label, config, run_dir in group:
     begun = _epochs_done(run_dir) if (run_dir / "config.json").is_file() else "new"
-    key = (label, json.dumps(config.model_dump(mode="json", exclude={"seed"}), sort_keys=True), begun)
+    key = (label, settings_but_seed(config), begun)
     if config.imitation_iterations:
       key = (key, run_dir)  # alone
     batches.setdefault(key, []).append((label, config, run_dir))

@@ -370,6 +370,12 @@ def compiled_settings(config: TrainConfig) -> str:
   return json.dumps({k: v for k, v in config.epoch_settings().items() if k != "seed"}, sort_keys=True)
 
 
+def settings_but_seed(config: TrainConfig) -> str:
+  """Every setting of `config` but its seed, as a key: runs equal in it can train as one program
+  (`train_together`)."""
+  return json.dumps(config.model_dump(mode="json", exclude={"seed"}), sort_keys=True)
+
+
 def trainer_key(fingerprint: str, config: TrainConfig, devices) -> tuple:
   """What a Trainer compiles for: the plan (its `plan_fingerprint`), the config's compiled settings, the
   precision and the devices."""
@@ -429,8 +435,7 @@ def train_together(plan: Plan, configs: list[TrainConfig], checkpoint_dirs: list
   """
   if not configs or len(configs) != len(checkpoint_dirs):
     raise BoxstepError("train_together: one checkpoint directory per config, at least one")
-  others = {json.dumps(c.model_dump(mode="json", exclude={"seed"}), sort_keys=True) for c in configs}
-  if len(others) > 1:
+  if len({settings_but_seed(c) for c in configs}) > 1:
     raise BoxstepError("train_together: the runs' configs must be equal but for the seed")
   seeds = [c.seed for c in configs]
   if len(set(seeds)) < len(seeds):
