@@ -1,8 +1,10 @@
 """Trainer throughput against its limit: one guided training epoch vs bare jax.grad of an MJX rollout.
 
 Side by side in one run, same batch |B|, horizon N, policy, solver iterations and precision:
-  epoch:    `Trainer.epoch_step` — Algorithm 2's batch (DAgger rollout or Algorithm 1 samples), the
-            plan-conditioned reward, forward + backward through MJX, clipping, Adam, NaN guard;
+  epoch:    `Trainer.epoch_fn`, the epoch as one program — Algorithm 2's batch (DAgger rollout or Algorithm 1
+            samples), the plan-conditioned reward, forward + backward through MJX, clipping, Adam, NaN guard
+            (on an accelerator a run draws its batch on the host instead, TrainConfig.batch_draw_device: this
+            times the batch drawn on the device, whatever that setting);
   baseline: `jax.grad` of the mean of a plain quadratic cost over a vmapped N-step rollout of the same
             policy through the same unrolled MJX step, from fixed initial states.
 env-steps/s counts |B|·N control steps per epoch (each = task.control_substeps simulator steps). The ratio

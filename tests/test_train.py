@@ -517,6 +517,41 @@ def test_two_host_devices_give_the_first_epoch_loss_of_one(tiny_run, plan, tmp_p
   assert np.isfinite(one) and result["loss"] == pytest.approx(one, rel=1e-9)
 
 
+def test_a_batch_drawn_on_the_host_gives_the_epochs_of_one_drawn_in_the_epochs_program(tiny_run, plan):
+  # On an accelerator ("auto") the batch is drawn by a program of its own on the host's CPU; here the host is the
+  # training device too, so only the split into two programs is tested: the same epochs, DAgger ones among them.
+  # (That the draw's constants may live on another device: by hand with two host devices, 2026-12-22.)
+  with jax.enable_x64(True):
+    fused = get_trainer(plan, TrainConfig(**TINY))
+    split = get_trainer(plan, TrainConfig(**TINY, batch_draw_device="cpu"))
+    assert fused.draw_device is None and split.draw_device == jax.devices("cpu")[0]
+    a = b = fused.init_state()
+    kinds = []
+    for epoch in range(3):
+      (a, ma), (b, mb) = fused.epoch_step(a, epoch), split.epoch_step(b, epoch)
+      kinds.append(bool(mb["dagger"]))
+      for k in ma:
+        np.testing.assert_allclose(np.asarray(mb[k]), np.asarray(ma[k]), rtol=1e-10, err_msg=k)
+    for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)):
+      np.testing.assert_allclose(np.asarray(y), np.asarray(x), rtol=1e-10)
+  assert True in kinds, kinds
+
+
+def test_the_batch_is_drawn_on_the_host_only_when_training_on_an_accelerator():
+  from types import SimpleNamespace
+
+  from train.trainer import draw_device
+  gpu, cpu = SimpleNamespace(platform="gpu"), SimpleNamespace(platform="cpu")
+  host = jax.devices("cpu")[0]
+  assert draw_device(TrainConfig(), [gpu]) == host and draw_device(TrainConfig(), [cpu]) is None
+  assert draw_device(TrainConfig(batch_draw_device="training"), [gpu]) is None
+  assert draw_device(TrainConfig(batch_draw_device="cpu"), [cpu]) == host
+  # Where the batch is drawn changes no result: a run resumes under another setting, and an old run reads as drawn
+  # on its training devices.
+  assert TrainConfig(batch_draw_device="cpu").resume_settings() == TrainConfig().resume_settings()
+  assert TrainConfig.saved({}).batch_draw_device == "training"
+
+
 def test_g2_overhang_reaches_the_trainers_regions(plan):
   with jax.enable_x64(True):
     narrow = Trainer(plan, TrainConfig(**TINY)).regions

@@ -45,7 +45,7 @@ SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0, "episode_
                                       "transit_finger_weight": 1.0, "g2_overhang": False,
                                       "goal_band": 0.0, "g_past_goal": 0.0,
                                       "past_goal_hold": False, "imitation_iterations": 0,
-                                      "imitation_stop_error": None}
+                                      "imitation_stop_error": None, "batch_draw_device": "training"}
 
 
 class TrainConfig(pydantic.BaseModel):
@@ -190,6 +190,15 @@ class TrainConfig(pydantic.BaseModel):
   # False: the stored forward pass (the default until session 12; a run saved before the setting existed
   # reads as False). A `--resume` may change it.
   remat_steps: bool = True
+  # Where each epoch's batch of initial states is drawn (Algorithm 2's DAgger rollout or Algorithm 1's samples).
+  # "training": on the training devices, as one program with the gradient step. "cpu": on the host's CPU, its
+  # states then copied to the training devices. "auto" (the default): "cpu" when training on an accelerator,
+  # else "training". Why: the paper's DAgger trajectory is one environment stepped |B| times, at batch one a
+  # chain of small kernels that a GPU launches one by one: on an H200 (2026-12-21) a DAgger epoch at |B| = 1024
+  # took 3.3 s against 1.05 s for a sampled one, while 2 CPU cores here step the same 1024-step rollout in 0.39 s
+  # (bench/probes/dagger_rollout_flags.py). The draw is the same function on either device; only float rounding
+  # differs. A `--resume` may change it.
+  batch_draw_device: Literal["auto", "training", "cpu"] = "auto"
   # Validation on fixed G1 states every `validation_every` epochs.
   validation_every: int = pydantic.Field(10, ge=1)
   validation_size: int = pydantic.Field(32, ge=1)
@@ -300,10 +309,11 @@ class TrainConfig(pydantic.BaseModel):
 
   def resume_settings(self) -> dict[str, Any]:
     """What `--resume` refuses to change: the epoch settings and what the best checkpoint is chosen by, less
-    how the gradient is computed (remat_steps), which does not change its value."""
+    how the gradient is computed (remat_steps) and where the batch is drawn (batch_draw_device), which do not
+    change their values."""
     settings = {**self.epoch_settings(), "validation_rollout_steps": self.validation_rollout_steps,
                 **{k: getattr(self, k) for k in sorted(IMITATION_FIELDS)}}
-    del settings["remat_steps"]
+    del settings["remat_steps"], settings["batch_draw_device"]
     return settings
 
   def epoch_settings(self) -> dict[str, Any]:

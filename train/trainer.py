@@ -120,6 +120,13 @@ class Trainer:
     # axis. Each seed keeps its own draw of DAgger or sampled batch, so under vmap the lax.cond between them
     # computes both every epoch.
     self.seeds_epoch_fn = jax.jit(jax.vmap(self._epoch_step, in_axes=(0, 0, None)))
+    # The epoch in two programs, its batch drawn on the host's CPU (config.batch_draw_device): None when it is
+    # drawn on the training devices, as one program.
+    self.draw_device = draw_device(config, devices)
+    self.draw_fn = jax.jit(self._draw)
+    self.update_fn = jax.jit(self._update)
+    self.seeds_draw_fn = jax.jit(jax.vmap(self._draw, in_axes=(0, 0, 0, None)))
+    self.seeds_update_fn = jax.jit(jax.vmap(self._update))
 
   def _seed(self, config: TrainConfig) -> None:
     self.init_key, self.epoch_key = jax.random.split(jax.random.PRNGKey(config.seed))
@@ -142,7 +149,21 @@ class Trainer:
 
   def epoch_step(self, state: TrainState, epoch):
     """(state after one Algorithm 2 epoch, the epoch's metrics)."""
-    return self.epoch_fn(state, self.epoch_key, epoch)
+    return self._run_epoch(self.epoch_fn, self.draw_fn, self.update_fn, state, self.epoch_key, epoch)
+
+  def seeds_epoch_step(self, stacked: TrainState, epoch_keys, epoch):
+    """`epoch_step` of several seeds at once, their states and epoch keys stacked on a leading axis."""
+    return self._run_epoch(self.seeds_epoch_fn, self.seeds_draw_fn, self.seeds_update_fn, stacked, epoch_keys,
+                           epoch)
+
+  def _run_epoch(self, epoch_fn, draw_fn, update_fn, state, epoch_key, epoch):
+    if self.draw_device is None:
+      return epoch_fn(state, epoch_key, epoch)
+    # The draw reads the parameters that the last update wrote, so this waits for it: the two halves take
+    # turns, the device idle while the host draws (what the draw saves is far more; see batch_draw_device).
+    params, normalizer, epoch_key = jax.device_put((state.params, state.normalizer, epoch_key), self.draw_device)
+    batch = jax.device_put(draw_fn(params, normalizer, epoch_key, epoch), self.replicated)
+    return update_fn(state, *batch)
 
   def validation(self, state: TrainState, steps: int):
     """(validation loss, final error, success) of the validation states, the last two after `steps` control
@@ -230,13 +251,13 @@ class Trainer:
     losses, error = self._per_episode(episode, state.params, state.normalizer, validation_states)
     return jp.mean(losses), jp.mean(error), jp.mean(error < self.task.goal_threshold)
 
-  def draw_batch(self, key, state: TrainState):
+  def draw_batch(self, key, params, normalizer):
     """Algorithm 2's batch B for one epoch, and what kind it is."""
     cfg, regions = self.config, self.regions
     k_y, k_region, k_dagger = jax.random.split(key, 3)
     is_dagger = jax.random.uniform(k_y) <= cfg.dagger_prob  # Algorithm 2: y > ε samples, else DAgger
     g, g1, g2 = (jp.asarray(regions.interval(r)) for r in ("G", "G1", "G2"))
-    policy = self.policy_fn(jax.lax.stop_gradient(state.params), state.normalizer)
+    policy = self.policy_fn(jax.lax.stop_gradient(params), normalizer)
 
     def dagger(_):
       states, kept = dagger_batch(k_dagger, self.env.unwrapped, policy, g, cfg.batch_size, self.task,
@@ -251,8 +272,14 @@ class Trainer:
     return states, {"dagger": is_dagger, "dagger_kept": kept, "region_g2": in_g2}
 
   def _epoch_step(self, state: TrainState, epoch_key, epoch):
-    key = jax.random.fold_in(epoch_key, epoch)
-    states, batch_info = self.draw_batch(key, state)
+    return self._update(state, *self._draw(state.params, state.normalizer, epoch_key, epoch))
+
+  def _draw(self, params, normalizer, epoch_key, epoch):
+    """The epoch's batch and its kind: the first half of an epoch, which needs no gradient."""
+    return self.draw_batch(jax.random.fold_in(epoch_key, epoch), params, normalizer)
+
+  def _update(self, state: TrainState, states, batch_info):
+    """The second half of an epoch: the batch's rollouts, their gradient and the optimizer step."""
     normalizer = state.normalizer
     if self.config.normalize_observations:
       normalizer = running_statistics.update(normalizer, states)
@@ -277,6 +304,15 @@ class Trainer:
                "skipped": ~finite, "nonfinite_episodes": nonfinite, **terms,
                **batch_info}
     return new_state, metrics
+
+
+def draw_device(config: TrainConfig, devices):
+  """The host CPU device that draws the epochs' batches (config.batch_draw_device), or None: the training
+  devices draw them, in the epoch's one program."""
+  where = config.batch_draw_device
+  if where == "auto":
+    where = "training" if all(d.platform == "cpu" for d in devices) else "cpu"
+  return jax.devices("cpu")[0] if where == "cpu" else None
 
 
 def episode_grad_norms(grads):
@@ -421,7 +457,7 @@ def train(environment=None, plan: Plan | None = None, config: TrainConfig | None
 def train_together(plan: Plan, configs: list[TrainConfig], checkpoint_dirs: list[str | Path],
                    progress_fns: list[Callable[[int, dict], None]] | None = None, resume: bool = False) -> list:
   """Runs whose configs differ only in their seed, trained as one program: each epoch is one call of the seeds'
-  vmapped Algorithm 2 epoch (`Trainer.seeds_epoch_fn`), each seed with its own parameters, optimizer state,
+  vmapped Algorithm 2 epoch (`Trainer.seeds_epoch_step`), each seed with its own parameters, optimizer state,
   batches and DAgger draws, and each run's directory as `train` writes it. The runs equal those trained alone
   but for float rounding (the float32 policy's matrix products are batched), which contact can amplify: in a
   two-seed `reproduce --scale test` (K = 1) the guided run equalled its run alone to ~1e-9 over epochs 0-2, and its
@@ -479,7 +515,7 @@ def _train_together(plan, configs, checkpoint_dirs, progress_fns, resume):
     for epoch in range(start_epoch, config.epochs):
       interrupt.check()
       t0 = time.perf_counter()
-      new_stacked, metrics = trainers[0].seeds_epoch_fn(stacked, keys, epoch)
+      new_stacked, metrics = trainers[0].seeds_epoch_step(stacked, keys, epoch)
       metrics = jax.device_get(metrics)
       rows = [_host({k: v[i] for k, v in metrics.items()}) for i in range(len(configs))]
       new_states = [jax.tree_util.tree_map(lambda x: x[i], new_stacked) for i in range(len(configs))]  # noqa: B023
