@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import json
 import signal
 import threading
@@ -116,6 +117,7 @@ class Trainer:
     # The rollout's length is static (one compile per length) and not part of the trainer's cache key:
     # runs that differ in it share the compiled epoch.
     self.validation_fn = jax.jit(self._validation, static_argnums=2)
+    self._seeds_validation_fns: dict[int, Callable] = {}  # by rollout length, shared by every seed's copy
     # Several seeds' epochs as one program (`train_together`): their states and epoch keys stacked on a leading
     # axis. Each seed keeps its own draw of DAgger or sampled batch, so under vmap the lax.cond between them
     # computes both every epoch.
@@ -169,6 +171,13 @@ class Trainer:
     """(validation loss, final error, success) of the validation states, the last two after `steps` control
     steps (NaN for steps = 0); see `_validation`."""
     return self.validation_fn(state, self.validation_states, steps)
+
+  def seeds_validation(self, stacked: TrainState, stacked_validation_states, steps: int):
+    """`validation` of several seeds at once (`train_together`), their states and validation states stacked on a
+    leading axis: one rollout program for all of them, as their epochs are."""
+    if steps not in self._seeds_validation_fns:
+      self._seeds_validation_fns[steps] = jax.jit(jax.vmap(functools.partial(self._validation, steps=steps)))
+    return self._seeds_validation_fns[steps](stacked, stacked_validation_states)
 
   def validation_loss(self, state: TrainState):
     """−mean reward of N steps from each validation state (eq. (1) over the horizon), from the program that
@@ -508,6 +517,7 @@ def _train_together(plan, configs, checkpoint_dirs, progress_fns, resume):
   config = configs[0]
   stacked = jax.tree_util.tree_map(lambda *leaves: jp.stack(leaves), *states)
   keys = jp.stack([tr.epoch_key for tr in trainers])
+  validation_states = jp.stack([tr.validation_states for tr in trainers])
   t_start = time.perf_counter()
   stopped_by = "epochs"
   interrupt = _GracefulInterrupt()
@@ -523,8 +533,13 @@ def _train_together(plan, configs, checkpoint_dirs, progress_fns, resume):
       for book in books:
         book.last_epoch = epoch
       seconds, elapsed = time.perf_counter() - t0, time.perf_counter() - t_start
-      out_of_time = [book.record(epoch, state, row, seconds, elapsed)
-                     for book, state, row in zip(books, states, rows)]
+      validated = [None] * len(books)
+      if books[0].due(epoch, elapsed)[2]:  # the runs' configs are equal but for the seed: all validate or none
+        figures = jax.device_get(trainers[0].seeds_validation(stacked, validation_states,
+                                                              config.validation_rollout_steps))
+        validated = [validation_row([f[i] for f in figures], config) for i in range(len(books))]
+      out_of_time = [book.record(epoch, state, row, seconds, elapsed, v)
+                     for book, state, row, v in zip(books, states, rows, validated)]
       interrupt.check()
       for book, state in zip(books, states):
         book.check_finite(state, epoch)
@@ -575,7 +590,12 @@ def _warm_start(trainer: Trainer, state: TrainState, params, normalizer) -> Trai
 def validation(trainer: Trainer, state: TrainState, config: TrainConfig) -> dict:
   """The validation figures of `state` (a metrics.jsonl row's validation keys) under the run's `config` (not
   `trainer.config`: runs that differ in the validation rollout's length share a trainer)."""
-  loss, error, success = trainer.validation(state, config.validation_rollout_steps)
+  return validation_row(trainer.validation(state, config.validation_rollout_steps), config)
+
+
+def validation_row(figures, config: TrainConfig) -> dict:
+  """The metrics.jsonl row's validation keys from `Trainer.validation`'s (loss, final error, success)."""
+  loss, error, success = figures
   row = {"validation_loss": float(loss)}
   if config.validation_rollout_steps:
     row.update(validation_final_error=float(error), validation_success=float(success))
@@ -689,18 +709,26 @@ class _RunBook:
     self.start_epoch, self.last_epoch = start_epoch, start_epoch - 1
     self.skipped_total = 0
 
-  def record(self, epoch: int, state: TrainState, row: dict, seconds: float, elapsed: float) -> bool:
+  def due(self, epoch: int, elapsed: float) -> tuple[bool, bool, bool]:
+    """(the run's time budget is spent, `epoch` is its last, it validates) after `epoch`, `elapsed` seconds
+    since the loop began."""
+    config = self.config
+    out_of_time = config.time_budget_s is not None and elapsed >= config.time_budget_s
+    final = epoch == config.epochs - 1 or out_of_time
+    return out_of_time, final, epoch % config.validation_every == 0 or final
+
+  def record(self, epoch: int, state: TrainState, row: dict, seconds: float, elapsed: float,
+             validated: dict | None = None) -> bool:
     """Books `epoch` (the caller has set `last_epoch` to it with the state), done in `seconds` (`elapsed` since
-    the loop began), with its state and host metrics `row`; True if the run's time budget is spent."""
+    the loop began), with its state and host metrics `row`; True if the run's time budget is spent. `validated`:
+    the epoch's validation row if the caller has computed it (when `due` says so), else it is computed here."""
     config, run = self.config, self.run
     self.skipped_total += row["skipped"]
     row.update(epoch=epoch, wall_time=round(elapsed, 3),
                env_steps_per_s=config.batch_size * config.horizon / seconds, skipped_total=self.skipped_total)
-    out_of_time = config.time_budget_s is not None and elapsed >= config.time_budget_s
-    final = epoch == config.epochs - 1 or out_of_time
-    validate = epoch % config.validation_every == 0 or final
+    out_of_time, final, validate = self.due(epoch, elapsed)
     if validate:
-      row.update(validation(self.trainer, state, config))
+      row.update(validated if validated is not None else validation(self.trainer, state, config))
     self.history.append(row)
     if run is not None:
       run.log(row)
