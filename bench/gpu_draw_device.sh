@@ -13,9 +13,9 @@ mkdir -p /tmp/jax_cache
 rm -rf /tmp/draw_device && mkdir -p /tmp/draw_device
 {
   echo "## the DAgger rollout on the GPU"
-  python3 bench/probes/dagger_rollout_flags.py --seeds 1 3
+  python3 bench/probes/dagger_rollout_flags.py --seeds 1 3 --results "$OUT/results.jsonl"
   echo "## the DAgger rollout on the host's CPU"
-  JAX_PLATFORMS=cpu python3 bench/probes/dagger_rollout_flags.py --seeds 1 3
+  JAX_PLATFORMS=cpu python3 bench/probes/dagger_rollout_flags.py --seeds 1 3 --results "$OUT/results.jsonl"
   nproc
   for where in training cpu; do
     echo "## one training process, batch_draw_device=$where"

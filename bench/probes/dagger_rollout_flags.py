@@ -8,10 +8,11 @@ XLA's command buffers (CUDA graphs) are what change launch cost. With seeds trai
 (`train_together`) every epoch computes the rollout (vmap turns the cond into a select), so it is most of an epoch.
 
   JAX_ENABLE_X64=1 XLA_FLAGS=... python bench/probes/dagger_rollout_flags.py [--rollouts 1 3] [--repeat 3]
-      [--set KEY=VALUE ...]
+      [--set KEY=VALUE ...] [--results FILE]
 
 Prints one JSON line: the flags, the compile time and the median wall time of each rollout count (R rollouts of
-|B|/R steps each are vmapped; `--seeds S` vmaps S seeds' single rollouts, the shape of train_together's epoch).
+|B|/R steps each are vmapped; `--seeds S` vmaps S seeds' single rollouts, the shape of train_together's epoch),
+and appends it to `--results` (a bench/results.jsonl) if given.
 """
 
 from __future__ import annotations
@@ -20,7 +21,9 @@ import argparse
 import json
 import os
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import jax
 import jax.numpy as jp
@@ -32,6 +35,7 @@ def main() -> None:
   ap.add_argument("--seeds", type=int, nargs="+", default=[1, 3], help="seed counts to vmap the rollout over")
   ap.add_argument("--repeat", type=int, default=3)
   ap.add_argument("--set", action="append", default=[])
+  ap.add_argument("--results", help="a results file to append the row to (bench/results.jsonl's format)")
   args = ap.parse_args()
   from boxstep_brax.plan import load_plan
   from eval.scales import get_scale
@@ -70,6 +74,11 @@ def main() -> None:
                             "times_s": [round(t, 4) for t in times], "kept": [int(k) for k in kept],
                             "finite": bool(jp.all(jp.isfinite(states)))}
   print(json.dumps(out), flush=True)
+  if args.results:
+    sys.path.insert(0, str(Path(__file__).parents[1]))
+    import bench_common
+    bench_common.RESULTS = Path(args.results)
+    bench_common.append_result("python bench/probes/dagger_rollout_flags.py " + " ".join(sys.argv[1:]), out)
 
 
 if __name__ == "__main__":
