@@ -537,7 +537,7 @@ def test_a_batch_drawn_on_the_host_gives_the_epochs_of_one_drawn_in_the_epochs_p
   assert True in kinds, kinds
 
 
-def test_the_batch_is_drawn_on_the_host_only_when_training_on_an_accelerator():
+def test_the_batch_is_drawn_on_the_host_only_when_training_on_an_accelerator(monkeypatch):
   from types import SimpleNamespace
 
   from train.trainer import draw_device
@@ -546,6 +546,19 @@ def test_the_batch_is_drawn_on_the_host_only_when_training_on_an_accelerator():
   assert draw_device(TrainConfig(), [gpu]) == host and draw_device(TrainConfig(), [cpu]) is None
   assert draw_device(TrainConfig(batch_draw_device="training"), [gpu]) is None
   assert draw_device(TrainConfig(batch_draw_device="cpu"), [cpu]) == host
+  # JAX_PLATFORMS=cuda leaves the CPU backend out: auto draws on the device, an explicit cpu is refused in a line.
+  devices = jax.devices
+
+  def no_cpu_backend(backend=None):
+    if backend == "cpu":
+      raise RuntimeError("Unknown backend cpu")
+    return devices(backend)
+
+  monkeypatch.setattr(jax, "devices", no_cpu_backend)
+  assert draw_device(TrainConfig(), [gpu]) is None
+  with pytest.raises(BoxstepError, match="no CPU backend"):
+    draw_device(TrainConfig(batch_draw_device="cpu"), [gpu])
+  monkeypatch.undo()
   # Where the batch is drawn changes no result: a run resumes under another setting, and an old run reads as drawn
   # on its training devices.
   assert TrainConfig(batch_draw_device="cpu").resume_settings() == TrainConfig().resume_settings()

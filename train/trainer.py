@@ -321,7 +321,16 @@ def draw_device(config: TrainConfig, devices):
   where = config.batch_draw_device
   if where == "auto":
     where = "training" if all(d.platform == "cpu" for d in devices) else "cpu"
-  return jax.devices("cpu")[0] if where == "cpu" else None
+  if where == "training":
+    return None
+  try:
+    return jax.devices("cpu")[0]
+  except RuntimeError:  # JAX_PLATFORMS leaves the CPU backend out
+    if config.batch_draw_device == "auto":
+      return None
+    raise BoxstepError("batch_draw_device=cpu: JAX has no CPU backend here (JAX_PLATFORMS="
+                       f"{jax.config.jax_platforms!r} leaves it out); add cpu to it or set "
+                       "batch_draw_device=training") from None
 
 
 def episode_grad_norms(grads):
