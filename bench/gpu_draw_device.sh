@@ -5,7 +5,7 @@
 # each by bench/concurrent_runs.py --procs 1 (its epoch times per kind), and last, if PROBE_GPU_S > 0 seconds are
 # left to it, the rollout alone on the GPU.
 # Here, first: bash bench/device_wheels.sh, and plans/box_step.npz. Then one device call, carrying .whl and
-# plans/box_step.npz:  [BUDGET=140] [PROBE_GPU_S=90] bash bench/gpu_draw_device.sh
+# plans/box_step.npz:  [BUDGET=140] [PROBE_CPU=1] [DRAW='cpu training'] [PROBE_GPU_S=90] bash bench/gpu_draw_device.sh
 # $OUT receives gpu.txt, draw_device.log, results.jsonl (rows to append to bench/results.jsonl) and draw_device.tgz.
 set -o pipefail
 source bench/device_setup.sh
@@ -13,9 +13,11 @@ export JAX_COMPILATION_CACHE_DIR=/tmp/jax_cache JAX_PERSISTENT_CACHE_ENABLE_XLA_
 mkdir -p /tmp/jax_cache
 rm -rf /tmp/draw_device && mkdir -p /tmp/draw_device
 {
-  echo "## the DAgger rollout on the host's CPU ($(nproc) cores)"
-  JAX_PLATFORMS=cpu python3 bench/probes/dagger_rollout_flags.py --seeds 1 3 --results "$OUT/results.jsonl"
-  for where in cpu training; do
+  if [ "${PROBE_CPU:-1}" = 1 ]; then
+    echo "## the DAgger rollout on the host's CPU ($(nproc) cores)"
+    JAX_PLATFORMS=cpu python3 bench/probes/dagger_rollout_flags.py --seeds 1 3 --results "$OUT/results.jsonl"
+  fi
+  for where in ${DRAW:-cpu training}; do
     echo "## one training process, batch_draw_device=$where"
     python3 bench/concurrent_runs.py --plan plans/box_step.npz --procs 1 --first-budget "${BUDGET:-140}" \
       --set "batch_draw_device=$where" --out "/tmp/draw_device/$where" --results "$OUT/results.jsonl"
