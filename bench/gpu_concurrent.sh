@@ -8,8 +8,6 @@
 # and concurrent_runs.tgz (every process's log and metrics.jsonl).
 set -o pipefail
 source bench/device_setup.sh
-export JAX_COMPILATION_CACHE_DIR=/tmp/jax_cache JAX_PERSISTENT_CACHE_ENABLE_XLA_CACHES=none
-mkdir -p /tmp/jax_cache
 rm -rf /tmp/concurrent
 read -r -a procs <<< "${PROCS:-1 4 9}"
 python3 bench/concurrent_runs.py --plan plans/box_step.npz --procs "${procs[@]}" --first-budget "${FIRST_BUDGET:-160}" \

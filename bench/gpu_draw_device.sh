@@ -9,8 +9,7 @@
 # $OUT receives gpu.txt, draw_device.log, results.jsonl (rows to append to bench/results.jsonl) and draw_device.tgz.
 set -o pipefail
 source bench/device_setup.sh
-export JAX_COMPILATION_CACHE_DIR=/tmp/jax_cache JAX_PERSISTENT_CACHE_ENABLE_XLA_CACHES=none JAX_ENABLE_X64=1
-mkdir -p /tmp/jax_cache
+export JAX_ENABLE_X64=1
 rm -rf /tmp/draw_device && mkdir -p /tmp/draw_device
 {
   if [ "${PROBE_CPU:-1}" = 1 ]; then

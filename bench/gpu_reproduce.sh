@@ -17,8 +17,7 @@ set -o pipefail
 budget=${1:-200}
 limit=${2:-540}
 source bench/device_setup.sh
-export JAX_COMPILATION_CACHE_DIR=/tmp/jax_cache JAX_PERSISTENT_CACHE_ENABLE_XLA_CACHES=none
-mkdir -p runs /tmp/jax_cache
+mkdir -p runs
 [ -f .gpu_carry/jax_cache.tgz ] && [ -z "$(ls -A /tmp/jax_cache)" ] && tar xzf .gpu_carry/jax_cache.tgz -C /tmp/jax_cache
 [ ! -f runs/paper_gpu/plan.npz ] && [ -f .gpu_carry/paper_gpu.tgz ] && tar xzf .gpu_carry/paper_gpu.tgz -C runs
 resume=()

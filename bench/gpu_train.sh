@@ -25,8 +25,7 @@ set -o pipefail
 mode=$1 name=$2 budget=$3 episodes=$4
 shift 4
 source bench/device_setup.sh
-export JAX_COMPILATION_CACHE_DIR=/tmp/jax_cache JAX_PERSISTENT_CACHE_ENABLE_XLA_CACHES=none
-mkdir -p runs /tmp/jax_cache
+mkdir -p runs
 [ -f .gpu_carry/jax_cache.tgz ] && tar xzf .gpu_carry/jax_cache.tgz -C /tmp/jax_cache
 resume=()
 if [ -f ".gpu_carry/$name.tgz" ]; then

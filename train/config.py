@@ -196,7 +196,7 @@ class TrainConfig(pydantic.BaseModel):
   # else "training". Why: the paper's DAgger trajectory is one environment stepped |B| times, at batch one a
   # chain of small kernels that a GPU launches one by one: on an H200 (2026-12-21) a DAgger epoch at |B| = 1024
   # took 3.3 s against 1.05 s for a sampled one, while 2 CPU cores here step the same 1024-step rollout in
-  # 0.39-0.64 s (bench/probes/dagger_rollout_flags.py; not yet timed on a GPU host: bench/gpu_draw_device.sh).
+  # 0.30-0.64 s (bench/probes/dagger_rollout_flags.py; not yet timed on a GPU host: bench/gpu_draw_device.sh).
   # The draw is the same function on either device; only float rounding differs. A `--resume` may change it.
   batch_draw_device: Literal["auto", "training", "cpu"] = "auto"
   # Validation on fixed G1 states every `validation_every` epochs.

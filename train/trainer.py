@@ -543,7 +543,8 @@ def _train_together(plan, configs, checkpoint_dirs, progress_fns, resume):
         book.last_epoch = epoch
       seconds, elapsed = time.perf_counter() - t0, time.perf_counter() - t_start
       validated = [None] * len(books)
-      if books[0].due(epoch, elapsed)[2]:  # the runs' configs are equal but for the seed: all validate or none
+      _, _, validate = books[0].due(epoch, elapsed)  # configs equal but for the seed: all validate, or none
+      if validate:
         figures = jax.device_get(trainers[0].seeds_validation(stacked, validation_states,
                                                               config.validation_rollout_steps))
         validated = [validation_row([f[i] for f in figures], config) for i in range(len(books))]

@@ -7,12 +7,14 @@ unrolled Newton solves of a two-body contact model at batch one. That is launch-
 XLA's command buffers (CUDA graphs) are what change launch cost. With seeds trained as one program
 (`train_together`) every epoch computes the rollout (vmap turns the cond into a select), so it is most of an epoch.
 
-  JAX_ENABLE_X64=1 XLA_FLAGS=... python bench/probes/dagger_rollout_flags.py [--rollouts 1 3] [--repeat 3]
-      [--set KEY=VALUE ...] [--results FILE]
+  JAX_ENABLE_X64=1 [XLA_FLAGS=...] [JAX_PLATFORMS=cpu] python bench/probes/dagger_rollout_flags.py [--seeds 1 3]
+      [--repeat 3] [--set KEY=VALUE ...] [--results FILE]
 
-Prints one JSON line: the flags, the compile time and the median wall time of each rollout count (R rollouts of
-|B|/R steps each are vmapped; `--seeds S` vmaps S seeds' single rollouts, the shape of train_together's epoch),
-and appends it to `--results` (a bench/results.jsonl) if given.
+What it times is the trainer's own draw (`Trainer._draw`, what an epoch's first half runs) with dagger_prob = 1,
+vmapped over S seeds (`--seeds`, the shape of train_together's epoch; under vmap the draw's cond computes the
+cheap sampled batch too), on the default device: `JAX_PLATFORMS=cpu` times it on the host's CPU, as
+TrainConfig.batch_draw_device does on an accelerator. Prints one JSON line (the flags, the device, each seed
+count's first call and median wall time) and appends it to `--results` (a bench/results.jsonl) if given.
 """
 
 from __future__ import annotations
@@ -40,20 +42,16 @@ def main() -> None:
   from boxstep_brax.plan import load_plan
   from eval.scales import get_scale
   from train.config import TrainConfig
-  from train.reset import dagger_batch
   from train.trainer import get_trainer
 
   plan = load_plan(args.plan)
   paper = get_scale("paper")["train"]
-  config = TrainConfig.create(overrides=args.set, **paper, mode="guided", seed=0)
+  config = TrainConfig.create(overrides=[*args.set, "dagger_prob=1.0"], **paper, mode="guided", seed=0)
   tr = get_trainer(plan, config)
-  g = jp.asarray(tr.regions.interval("G"))
   state = tr.init_state()
 
   def one_seed(key, params):
-    policy = tr.policy_fn(params, state.normalizer)
-    return dagger_batch(key, tr.env.unwrapped, policy, g, config.batch_size, tr.task, config.dagger_stride,
-                        config.dagger_rollouts, tr.sampler)
+    return tr._draw(params, state.normalizer, key, 0)
 
   out = {"xla_flags": os.environ.get("XLA_FLAGS", ""), "device": str(jax.devices()[0]),
          "batch_size": config.batch_size, "solver_iterations": config.solver_iterations,
@@ -68,10 +66,10 @@ def main() -> None:
     for r in range(args.repeat):
       keys = jax.random.split(jax.random.PRNGKey(r + 1), seeds)
       t0 = time.perf_counter()
-      states, kept = jax.block_until_ready(fn(keys, state.params))
+      states, info = jax.block_until_ready(fn(keys, state.params))
       times.append(time.perf_counter() - t0)
     out[f"seeds{seeds}"] = {"first_call_s": round(compile_s, 2), "median_s": round(statistics.median(times), 4),
-                            "times_s": [round(t, 4) for t in times], "kept": [int(k) for k in kept],
+                            "times_s": [round(t, 4) for t in times], "kept": [int(k) for k in info["dagger_kept"]],
                             "finite": bool(jp.all(jp.isfinite(states)))}
   print(json.dumps(out), flush=True)
   if args.results:
