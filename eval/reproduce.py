@@ -28,6 +28,13 @@ trained, and the later stages are redone. An interrupted reproduce loses only th
 checkpoint. Runs trained with `boxstep train` fit in too, under the names above, if their settings are the
 scale's (each run's resume refuses a different config or plan).
 
+`--stop-after SECONDS` bounds this invocation's training (eval/train_runs.py): the runs train in order, each
+until it finishes or the time is up; the runs it leaves unfinished are named, the reproduce.json says so
+(`finished` false, `unfinished`), and the evaluations, the table and the figures wait for the `--resume` in
+which the last run finishes (it evaluates every run). That is how the paper scale trains over calls of ten minutes
+on a GPU host (bench/gpu_reproduce.sh): each call spends one start (a restore and a compile) rather than one per
+column, and none evaluates a column again that an earlier one finished.
+
 `--dry-run` prints the effective scale (after `--set`) and each run's training config, keyed as the run
 directories are named, and writes nothing: `boxstep train --config` takes any one of those configs.
 """
@@ -37,6 +44,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import os
 import shlex
 import sys
@@ -83,6 +91,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                       "the card and a wider batch is nearly free, and off on a CPU")
   p.add_argument("--resume", action="store_true",
                  help="continue in an existing --out: resume its runs from their checkpoints, redo the rest")
+  p.add_argument("--stop-after", type=float, metavar="SECONDS",
+                 help="train for at most this many seconds in this invocation, the runs in order, and leave the "
+                      "rest to a --resume (the table and figures come when every run has finished)")
   p.add_argument("--dry-run", action="store_true",
                  help="print the effective scale and every run's training config as JSON (what `boxstep train "
                       "--config` takes), and write nothing: no plan, no training")
@@ -253,6 +264,8 @@ def _command(args) -> str:
     parts += ["--jobs", str(args.jobs)]
   if args.seeds_together is not None:
     parts.append("--seeds-together" if args.seeds_together else "--no-seeds-together")
+  if args.stop_after is not None:
+    parts += ["--stop-after", f"{args.stop_after:g}"]
   if args.resume:
     parts.append("--resume")
   return shlex.join(parts)
@@ -264,6 +277,8 @@ def run(args) -> int:
     # starts (this one), and each worker would ask for as much. Set before any JAX backend starts; a user's
     # setting wins.
     os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
+  if args.stop_after is not None and not (math.isfinite(args.stop_after) and args.stop_after > 0):
+    raise BoxstepError(f"--stop-after must be a number of seconds > 0, got {args.stop_after!r}")
   scale = get_scale(args.scale, args.seeds)
   # Validated before anything is written; the effective settings replace the preset's in the record.
   scale = apply_sets(scale, args.set)
@@ -292,6 +307,7 @@ def run(args) -> int:
     raise BoxstepError(f"--resume: {out} holds a reproduce at scale {earlier['scale'].get('name')!r} with "
                        f"{earlier['scale'].get('seeds')} seed(s), not {scale['name']!r} with {scale['seeds']}")
   t_all = time.perf_counter()
+  deadline = None if args.stop_after is None else time.time() + args.stop_after
   stages = Stages(total=6)
   from train.checkpoints import quiet_orbax
   quiet_orbax()
@@ -316,9 +332,8 @@ def run(args) -> int:
             "stages_inside_train": ["baselines", "evaluate"], "finished": False}
   if earlier is not None:
     # What the earlier invocations were, so the record says how the results came about.
-    record["earlier"] = earlier.get("earlier", []) + [{k: earlier.get(k) for k in ("command", "hardware",
-                                                                                     "versions", "stage_wall_s",
-                                                                                     "finished")}]
+    keys = ("command", "hardware", "versions", "stage_wall_s", "finished", "unfinished", "total_wall_s")
+    record["earlier"] = earlier.get("earlier", []) + [{k: earlier[k] for k in keys if k in earlier}]
   _write_json(out / "reproduce.json", record)
 
   # 1. The plan.
@@ -389,7 +404,14 @@ def run(args) -> int:
       for key in group_keys[position]:
         evaluate_run(*key)
 
-  train_runs(plan, groups, jobs, args.no_progress, on_trained, together)
+  unfinished = train_runs(plan, groups, jobs, args.no_progress, on_trained, together, deadline)
+  if unfinished:
+    stages.finish()
+    record.update(unfinished=sorted(unfinished), total_wall_s=round(time.perf_counter() - t_all, 2))
+    _write_json(out / "reproduce.json", record)
+    print(f"stopped: --stop-after {args.stop_after:g} s is spent, {len(unfinished)} of {len(configs)} runs have "
+          f"not finished ({', '.join(sorted(unfinished))}); continue with --resume")
+    return 0
   from train.checkpoints import read_metrics
   # Each run's whole log, the epochs of earlier invocations included.
   histories = {kind: [read_metrics(run_dirs[kind, seed]) for seed in range(scale["seeds"])] for kind, _ in KINDS}

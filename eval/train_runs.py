@@ -22,6 +22,16 @@ process, which passes a SIGTERM on to the workers in case the signal was for it 
 a Ctrl-C, boxstep/cli.py), waits for them to do so
 before it reports the interruption, so `--resume` loses nothing. A worker whose main process dies is sent a
 SIGTERM (Linux), saves likewise and exits.
+
+A `deadline` (reproduce's `--stop-after`) bounds the training of one invocation: a batch of runs starts only with
+more than MIN_START_S of it left, and its time budget is cut to what is left. So the runs train in order, each
+until it finishes or the time is up, and the next `--resume` goes on where this one stopped; a few long calls
+each spend one start (a restore and a compile) instead of one per group, which is what a call of the device tool
+gets on a GPU host. With a deadline, `on_trained` comes for every group after all the training, and only if every
+run has finished: an invocation that leaves a run unfinished evaluates nothing, and the one that finishes the last
+run evaluates them all (a column that finished in an early call would otherwise be evaluated again in each call
+after it). The deadline bounds the epochs, not an imitation start (train/imitation.py), which begins only inside
+the time left but runs to its end, nor the evaluations after it.
 """
 
 from __future__ import annotations
@@ -30,6 +40,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import time
 from collections import deque
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -53,6 +64,12 @@ PROCESS_MEMORY_BYTES = 3.5e9
 # The main process beside its workers (the baselines and the evaluations): 1.25 GB peak on the quick scale's,
 # rounded up (2026-12-20, VmHWM after the baselines and three evaluations as reproduce runs them).
 MAIN_PROCESS_BYTES = 1.5e9
+
+
+# A batch of runs starts before a deadline only with more than this many seconds of it left: fewer would be spent
+# mostly restoring and compiling (a paper-scale column's first epoch came 43 s into a call with the compilation
+# cache warm, 71 s with it empty, on an H100; 2026-12-22, results/gpu-h100-2026-12-22-paper-partial).
+MIN_START_S = 90.0
 
 
 def default_jobs(n_groups: int, available_memory: float | None) -> int:
@@ -87,20 +104,32 @@ def available_memory_bytes() -> float | None:
 
 
 def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool, on_trained=None,
-               together: bool = False) -> None:
+               together: bool = False, deadline: float | None = None) -> list[str]:
   """Trains every run of `runs` (groups of (label, config, run_dir)), `jobs` groups at a time: in this process
   when jobs is 1, else each group in a worker process while this one waits; with `together`, the runs of a group
   that differ only in their seed as one program (`seed_batches`). `on_trained(i)` is called in this
   process as soon as group i has trained: with workers, while the other groups train on (reproduce evaluates a
   group's runs then, off the critical path). A run that fails does not stop the others' training (their
   `on_trained` is skipped from then on); the first failure is raised when all have stopped, a worker process that
-  died as a BoxstepError. An error of `on_trained` stops the workers, each run saved, and is raised."""
+  died as a BoxstepError. An error of `on_trained` stops the workers, each run saved, and is raised.
+  With a `deadline` (a `time.time()`), the runs it cut short or left unstarted are returned by their directories'
+  names ([] when every run has trained), and `on_trained` comes for every group after all the training, if every
+  run has trained."""
   trained = on_trained or (lambda position: None)
+  unfinished: list[str] = []
+  deferred: list[int] = []  # with a deadline: groups trained, their on_trained after all the training
   if jobs <= 1 or len(runs) <= 1:
     for position, group in enumerate(runs):
-      train_group(plan, group, no_progress, position, together)
-      trained(position)
-    return
+      left_out = train_group(plan, group, no_progress, position, together, deadline)
+      unfinished += left_out
+      if deadline is not None:
+        deferred.append(position)
+      elif not left_out:
+        trained(position)
+    if not unfinished:
+      for position in deferred:
+        trained(position)
+    return unfinished
   todo = deque(enumerate(runs))
   failures: list[BaseException] = []
   running: dict = {}  # future -> its group's position
@@ -115,7 +144,7 @@ def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool, on_t
         # A free worker gets its next group before the callbacks, which can take a while.
         while todo and len(running) < workers:
           position, group = todo.popleft()
-          running[pool.submit(train_group, plan, group, no_progress, position, together)] = position
+          running[pool.submit(train_group, plan, group, no_progress, position, together, deadline)] = position
         if finished:
           trained(finished.popleft())
           continue
@@ -125,6 +154,9 @@ def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool, on_t
           if future.exception() is not None:
             failures.append(future.exception())
             finished.clear()
+          elif deadline is not None:
+            unfinished += future.result()
+            deferred.append(position)
           elif not failures:
             finished.append(position)
     except BaseException as e:
@@ -142,6 +174,10 @@ def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool, on_t
     raise KeyboardInterrupt(str(interrupted[0]))
   if failures:
     raise _reportable(failures[0])
+  if not unfinished:
+    for position in sorted(deferred):
+      trained(position)
+  return unfinished
 
 
 def _reportable(e: BaseException) -> BaseException:
@@ -168,17 +204,39 @@ def seed_batches(group: list[tuple]) -> list[list[tuple]]:
   return list(batches.values())
 
 
-def train_group(plan, group: list[tuple], no_progress: bool, position: int = 0, together: bool = False) -> None:
+def train_group(plan, group: list[tuple], no_progress: bool, position: int = 0, together: bool = False,
+                deadline: float | None = None) -> list[str]:
+  """Trains `group`'s runs, batch by batch; returns the names of the run directories that `deadline` (a
+  `time.time()`, or None) cut short or left unstarted."""
   in_worker = multiprocessing.parent_process() is not None
   if in_worker:  # Ctrl-C interrupts a worker's training (train.trainer saves the last epoch), not its idling
     signal.signal(signal.SIGINT, signal.default_int_handler)
+  unfinished: list[str] = []
   try:
     for batch in seed_batches(group) if together else [[run] for run in group]:
+      cut = []
+      if deadline is not None:
+        left = deadline - time.time()
+        if left <= MIN_START_S:
+          waiting = [(label, config, run_dir) for label, config, run_dir in batch
+                     if _epochs_done(run_dir) < config.epochs]
+          if waiting:
+            unfinished += [run_dir.name for _, _, run_dir in waiting]
+            print(f"      {', '.join(f'{label} seed {config.seed}' for label, config, _ in waiting)}: left to a "
+                  f"--resume, {max(left, 0):.0f} s of the deadline left", flush=True)
+          continue
+        cut = [config.time_budget_s is None or config.time_budget_s > left for _, config, _ in batch]
+        batch = [(label, config.model_copy(update={"time_budget_s": left}) if c else config, run_dir)
+                 for (label, config, run_dir), c in zip(batch, cut)]
       if len(batch) == 1:
         label, config, run_dir = batch[0]
         train_one(plan, config, run_dir, no_progress, label, position)
       else:
         train_several(plan, batch, no_progress, position)
+      # A run stopped by its own time budget has ended, as without a deadline; one stopped by the deadline's has not.
+      unfinished += [run_dir.name for (_, config, run_dir), c in zip(batch, cut)
+                     if c and _epochs_done(run_dir) < config.epochs]
+    return unfinished
   except KeyboardInterrupt:
     if in_worker and not multiprocessing.parent_process().is_alive():
       # The main process died (the SIGTERM of _worker_init) and the run is saved. A pool worker would wait for its

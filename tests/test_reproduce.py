@@ -82,21 +82,38 @@ def test_reproduce_json_records_command_hardware_versions_scale_and_stage_times(
   assert all(v >= 0 for v in r["stage_wall_s"].values())
 
 
-def test_resume_trains_what_is_missing_and_redoes_the_rest(results, tmp_path):
+def test_resume_trains_what_is_missing_and_redoes_the_rest(results, tmp_path, capfd):
   out = tmp_path / "r"
   shutil.copytree(results, out)
   shutil.rmtree(out / "runs" / "unguided_s0")  # as if killed before the unguided run began
   (out / "table3.md").unlink()
+  (out / "eval" / "guided_s0.json").unlink()
   guided_log = (out / "runs" / "guided_s0" / "metrics.jsonl").read_bytes()
+  # First with a deadline that leaves no time to start the unguided run: the missing run is named and left for the
+  # next --resume, and nothing is evaluated (that --resume evaluates every run) nor tabled.
+  capfd.readouterr()
+  assert main(["reproduce", "--scale", "test", "--out", str(out), "--no-progress", "--resume",
+               "--stop-after", "1"]) == 0
+  printed = capfd.readouterr().out  # the fd's: a training worker process prints what it did not start
+  assert "unguided seed 0: left to a --resume, 0 s of the deadline left" in printed
+  assert ("stopped: --stop-after 1 s is spent, 1 of 3 runs have not finished (unguided_s0); continue with "
+          "--resume") in printed
+  assert not (out / "runs" / "unguided_s0").exists() and not (out / "table3.md").exists()
+  assert not (out / "eval" / "guided_s0.json").exists()
+  r = json.loads((out / "reproduce.json").read_text())
+  assert r["finished"] is False and r["unfinished"] == ["unguided_s0"]
+  assert r["command"].endswith("--stop-after 1 --resume")
   assert main(["reproduce", "--scale", "test", "--out", str(out), "--no-progress", "--resume"]) == 0
   assert (out / "runs" / "guided_s0" / "metrics.jsonl").read_bytes() == guided_log  # finished: not retrained
   rows = (out / "runs" / "unguided_s0" / "metrics.jsonl").read_text().splitlines()
   assert [json.loads(r)["epoch"] for r in rows] == list(range(SCALES["test"]["train"]["epochs"]))
-  assert (out / "table3.md").is_file()
+  assert (out / "table3.md").is_file() and (out / "eval" / "guided_s0.json").is_file()
   r = json.loads((out / "reproduce.json").read_text())
   assert r["finished"] and r["command"].endswith("--resume")
   assert r["earlier"][0]["command"].startswith("boxstep reproduce --scale test") and r["earlier"][0]["finished"]
   assert r["earlier"][0]["versions"] == r["versions"]
+  assert r["earlier"][1]["unfinished"] == ["unguided_s0"] and not r["earlier"][1]["finished"]
+  assert "unfinished" not in r
 
 
 @pytest.mark.parametrize("extra, words", [([], "nothing to resume"), (["--seeds", "2"], "not 'test' with 2")])
@@ -180,10 +197,20 @@ def test_reproduce_refuses_a_non_empty_out(tmp_path, capsys):
   assert (tmp_path / "something").read_text() == "x"
 
 
-def test_reproduce_refuses_zero_seeds(tmp_path, capsys):
-  assert main(["reproduce", "--scale", "test", "--seeds", "0", "--out", str(tmp_path / "r")]) == 2
+@pytest.mark.parametrize("flag, value", [("--seeds", "0"), ("--stop-after", "0"), ("--stop-after", "-5"),
+                                         ("--stop-after", "nan")])
+def test_reproduce_refuses_zero_seeds_and_a_deadline_that_is_no_time(tmp_path, capsys, flag, value):
+  assert main(["reproduce", "--scale", "test", flag, value, "--out", str(tmp_path / "r")]) == 2
   err = capsys.readouterr().err.strip().splitlines()
-  assert len(err) == 1 and "--seeds" in err[0]
+  assert len(err) == 1 and flag in err[0] and value in err[0]
+  assert not (tmp_path / "r").exists()
+
+
+def test_reproduce_refuses_a_deadline_that_is_no_number(tmp_path, capsys):
+  # argparse's usage line and its error, exit 2.
+  with pytest.raises(SystemExit) as e:
+    main(["reproduce", "--scale", "test", "--stop-after", "ten", "--out", str(tmp_path / "r")])
+  assert e.value.code == 2 and "--stop-after: invalid float value: 'ten'" in capsys.readouterr().err
   assert not (tmp_path / "r").exists()
 
 
