@@ -12,7 +12,8 @@
 #   [SCALE=paper] [SEEDS=3] [JOBS=1] bash bench/gpu_reproduce.sh [STOP_AFTER_S] [TIMEOUT_S]
 # TIMEOUT_S sends the reproduce a Ctrl-C (each run saves its last epoch) if it is still going, as it can be after
 # STOP_AFTER_S: the deadline bounds the epochs, not an imitation start begun before it, nor the evaluations. On
-# 2026-12-22 a Ctrl-C during an imitation start took over 40 s to land, and the call's limit killed the packing.
+# 2026-12-22 a Ctrl-C that came just after an imitation start had not landed 40 s later (a compile does not stop
+# for it, presumably), when the call's limit killed the packing: leave TIMEOUT_S that margin.
 # Each column's seeds train as one program (`--seeds-together`, its default on a GPU), the batch drawn on the host's
 # CPU (`batch_draw_device=auto`): 1.73 s a three-seed epoch, ~1.9 s more at each validation, on an H100
 # (2026-12-22, results/gpu-h100-2026-12-22-paper-partial). JOBS > 1 puts that many training processes on the card
