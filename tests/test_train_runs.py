@@ -134,24 +134,30 @@ def test_a_deadline_cuts_a_runs_time_budget_and_its_group_trains_on_in_the_next_
 
   import eval.train_runs
   from plans import step_plan
+  from test_train import TINY
 
   monkeypatch.setattr(eval.train_runs, "MIN_START_S", 0.0)  # start with whatever is left
-  config = run_configs(get_scale("test"))["unguided", 0]  # 4 epochs, no time budget of its own
-  run_dir, called = tmp_path / "unguided_s0", []
-  left_out = train_runs(step_plan(), [[("unguided", config, run_dir)]], jobs=1, no_progress=True,
-                        on_trained=called.append, deadline=time.time() + 0.5)
-  # The first epoch (its compile) outlasts the half second: the run stops after it, saved, and has not finished.
+  # tests/test_train.py's run (5 epochs, no time budget of its own): its compiles are in the shared cache by now
+  # (that file's tests start first), and the trainer honouring a time budget is tested there.
+  config = TrainConfig(**TINY)
+  run_dir, called = tmp_path / "guided_s0", []
+
   def epochs():
     return [json.loads(line)["epoch"] for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
-  assert left_out == ["unguided_s0"] and called == [] and epochs() == [0]
+
+  left_out = train_runs(step_plan(), [[("guided", config, run_dir)]], jobs=1, no_progress=True,
+                        on_trained=called.append, deadline=time.time() + 0.5)
+  # The first epoch (its compile, or its load from the cache) outlasts the half second: the run stops after it,
+  # saved, and has not finished.
+  assert left_out == ["guided_s0"] and called == [] and epochs() == [0]
   assert 0 < json.loads((run_dir / "config.json").read_text())["time_budget_s"] <= 0.5
   # Without a deadline it trains on from its checkpoint to its last epoch, and its group has trained.
-  assert train_runs(step_plan(), [[("unguided", config, run_dir)]], jobs=1, no_progress=True,
+  assert train_runs(step_plan(), [[("guided", config, run_dir)]], jobs=1, no_progress=True,
                     on_trained=called.append) == []
-  assert called == [0] and epochs() == [0, 1, 2, 3]
+  assert called == [0] and epochs() == list(range(config.epochs))
   # A deadline already past starts nothing, a finished run is not one it left out, and while a run is unfinished no
   # group is reported trained; once none is, every group is, after the training.
-  groups = [[("unguided", config, run_dir)], [("unguided", config, tmp_path / "new")]]
+  groups = [[("guided", config, run_dir)], [("guided", config, tmp_path / "new")]]
   assert train_runs(step_plan(), groups, jobs=1, no_progress=True, on_trained=called.append,
                     deadline=time.time() - 1) == ["new"]
   assert called == [0] and not (tmp_path / "new").exists()
