@@ -67,8 +67,8 @@ MAIN_PROCESS_BYTES = 1.5e9
 
 
 # A batch of runs starts before a deadline only with more than this many seconds of it left: fewer would be spent
-# mostly restoring and compiling (a paper-scale column's first epoch came 43 s into a call with the compilation
-# cache warm, 71 s with it empty, on an H100; 2026-12-22, results/gpu-h100-2026-12-22-paper-partial).
+# mostly restoring and compiling (a paper-scale column's first epoch came 43 s into a call with its program in the
+# compilation cache, 71 s into the first, on an H100; 2026-12-22, results/gpu-h100-2026-12-22-paper-partial).
 MIN_START_S = 90.0
 
 
@@ -116,20 +116,24 @@ def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool, on_t
   names ([] when every run has trained), and `on_trained` comes for every group after all the training, if every
   run has trained."""
   trained = on_trained or (lambda position: None)
-  unfinished: list[str] = []
-  deferred: list[int] = []  # with a deadline: groups trained, their on_trained after all the training
+  # With a deadline, every group's on_trained waits for the end of the training (and for every run to finish).
+  now = trained if deadline is None else (lambda position: None)
   if jobs <= 1 or len(runs) <= 1:
+    unfinished: list[str] = []
     for position, group in enumerate(runs):
-      left_out = train_group(plan, group, no_progress, position, together, deadline)
-      unfinished += left_out
-      if deadline is not None:
-        deferred.append(position)
-      elif not left_out:
-        trained(position)
-    if not unfinished:
-      for position in deferred:
-        trained(position)
-    return unfinished
+      unfinished += train_group(plan, group, no_progress, position, together, deadline)
+      now(position)
+  else:
+    unfinished = _train_in_workers(plan, runs, jobs, no_progress, now, together, deadline)
+  if deadline is not None and not unfinished:
+    for position in range(len(runs)):
+      trained(position)
+  return unfinished
+
+
+def _train_in_workers(plan, runs, jobs, no_progress, trained, together, deadline) -> list[str]:
+  """train_runs with worker processes: each group in one, `trained(i)` here as group i ends."""
+  unfinished: list[str] = []
   todo = deque(enumerate(runs))
   failures: list[BaseException] = []
   running: dict = {}  # future -> its group's position
@@ -154,11 +158,10 @@ def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool, on_t
           if future.exception() is not None:
             failures.append(future.exception())
             finished.clear()
-          elif deadline is not None:
+          else:
             unfinished += future.result()
-            deferred.append(position)
-          elif not failures:
-            finished.append(position)
+            if not failures:
+              finished.append(position)
     except BaseException as e:
       # A Ctrl-C in a terminal reached the workers too; a signal to this process alone, or an error of its own,
       # did not. SIGTERM is a first Ctrl-C to a training worker however often it comes (train.trainer): wait
@@ -174,9 +177,6 @@ def train_runs(plan, runs: list[list[tuple]], jobs: int, no_progress: bool, on_t
     raise KeyboardInterrupt(str(interrupted[0]))
   if failures:
     raise _reportable(failures[0])
-  if not unfinished:
-    for position in sorted(deferred):
-      trained(position)
   return unfinished
 
 
@@ -214,28 +214,24 @@ def train_group(plan, group: list[tuple], no_progress: bool, position: int = 0, 
   unfinished: list[str] = []
   try:
     for batch in seed_batches(group) if together else [[run] for run in group]:
-      cut = []
+      cut = [False] * len(batch)
       if deadline is not None:
         left = deadline - time.time()
         if left <= MIN_START_S:
-          waiting = [(label, config, run_dir) for label, config, run_dir in batch
-                     if _epochs_done(run_dir) < config.epochs]
+          waiting = _short_of_epochs(batch)
           if waiting:
             unfinished += [run_dir.name for _, _, run_dir in waiting]
             print(f"      {', '.join(f'{label} seed {config.seed}' for label, config, _ in waiting)}: left to a "
                   f"--resume, {max(left, 0):.0f} s of the deadline left", flush=True)
           continue
-        cut = [config.time_budget_s is None or config.time_budget_s > left for _, config, _ in batch]
-        batch = [(label, config.model_copy(update={"time_budget_s": left}) if c else config, run_dir)
-                 for (label, config, run_dir), c in zip(batch, cut)]
+        batch, cut = _within(batch, left)
       if len(batch) == 1:
         label, config, run_dir = batch[0]
         train_one(plan, config, run_dir, no_progress, label, position)
       else:
         train_several(plan, batch, no_progress, position)
       # A run stopped by its own time budget has ended, as without a deadline; one stopped by the deadline's has not.
-      unfinished += [run_dir.name for (_, config, run_dir), c in zip(batch, cut)
-                     if c and _epochs_done(run_dir) < config.epochs]
+      unfinished += [run_dir.name for _, _, run_dir in _short_of_epochs([r for r, c in zip(batch, cut) if c])]
     return unfinished
   except KeyboardInterrupt:
     if in_worker and not multiprocessing.parent_process().is_alive():
@@ -246,6 +242,19 @@ def train_group(plan, group: list[tuple], no_progress: bool, position: int = 0, 
   finally:
     if in_worker:
       signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _short_of_epochs(batch: list[tuple]) -> list[tuple]:
+  """The runs of `batch` whose directories hold fewer epochs than their configs ask for."""
+  return [run for run in batch if _epochs_done(run[2]) < run[1].epochs]
+
+
+def _within(batch: list[tuple], left: float) -> tuple[list[tuple], list[bool]]:
+  """`batch` with each run's time budget cut to the `left` seconds of a deadline where its own is longer (or
+  none), and which runs were cut."""
+  cut = [config.time_budget_s is None or config.time_budget_s > left for _, config, _ in batch]
+  return [(label, config.model_copy(update={"time_budget_s": left}) if c else config, run_dir)
+          for (label, config, run_dir), c in zip(batch, cut)], cut
 
 
 def _worker_init() -> None:
