@@ -146,11 +146,11 @@ def test_a_deadline_cuts_a_runs_time_budget_and_its_group_trains_on_in_the_next_
     return [json.loads(line)["epoch"] for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
 
   left_out = train_runs(step_plan(), [[("guided", config, run_dir)]], jobs=1, no_progress=True,
-                        on_trained=called.append, deadline=time.time() + 0.5)
-  # The first epoch (its compile, or its load from the cache) outlasts the half second: the run stops after it,
-  # saved, and has not finished.
+                        on_trained=called.append, deadline=time.time() + 0.01)
+  # The first epoch outlasts the 10 ms: the run stops after it, saved, and has not finished. (Half a second was
+  # not enough where this process had compiled the run already: three epochs fit in it, 2026-12-22.)
   assert left_out == ["guided_s0"] and called == [] and epochs() == [0]
-  assert 0 < json.loads((run_dir / "config.json").read_text())["time_budget_s"] <= 0.5
+  assert 0 < json.loads((run_dir / "config.json").read_text())["time_budget_s"] <= 0.01
   # Without a deadline it trains on from its checkpoint to its last epoch, and its group has trained.
   assert train_runs(step_plan(), [[("guided", config, run_dir)]], jobs=1, no_progress=True,
                     on_trained=called.append) == []
