@@ -221,8 +221,8 @@ def train_group(plan, group: list[tuple], no_progress: bool, position: int = 0, 
           waiting = _short_of_epochs(batch)
           if waiting:
             unfinished += [run_dir.name for _, _, run_dir in waiting]
-            print(f"      {', '.join(f'{label} seed {config.seed}' for label, config, _ in waiting)}: left to a "
-                  f"--resume, {max(left, 0):.0f} s of the deadline left", flush=True)
+            _say(f"      {', '.join(f'{label} seed {config.seed}' for label, config, _ in waiting)}: left to a "
+                 f"--resume, {max(left, 0):.0f} s of the deadline left")
           continue
         batch, cut = _within(batch, left)
       if len(batch) == 1:
@@ -282,8 +282,15 @@ def _progress_bar(label: str, config, no_progress: bool, position: int):
       val = f", validation {row['validation_loss']:.4g}" if "validation_loss" in row else ""
       if "validation_final_error" in row:
         val += f", final error {row['validation_final_error']:.3g} m"
-      print(f"      {label} epoch {epoch}: loss {row['loss']:.4g}{val}", flush=True)
+      _say(f"      {label} epoch {epoch}: loss {row['loss']:.4g}{val}")
   return bar, progress
+
+
+def _say(line: str) -> None:
+  """One line to stdout in one write: print writes the text and its newline apart, and two worker processes
+  writing at once interleaved them (a reproduce log of 2026-12-22)."""
+  sys.stdout.write(line + "\n")
+  sys.stdout.flush()
 
 
 def _epochs_done(run_dir: Path) -> int:
@@ -303,8 +310,7 @@ def train_several(plan, batch: list[tuple], no_progress: bool, position: int = 0
     for (bar, _), (_, _, run_dir) in zip(bars, batch):
       bar.update(_epochs_done(run_dir))
   if no_progress:
-    print(f"      {batch[0][0]} seeds {', '.join(str(c.seed) for _, c, _ in batch)}: trained together, as one "
-          "program", flush=True)
+    _say(f"      {batch[0][0]} seeds {', '.join(str(c.seed) for _, c, _ in batch)}: trained together, as one program")
   try:
     train_together(plan, [c for _, c, _ in batch], [d for _, _, d in batch], [fn for _, fn in bars], resume=resume)
   finally:

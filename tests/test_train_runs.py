@@ -164,3 +164,28 @@ def test_a_deadline_cuts_a_runs_time_budget_and_its_group_trains_on_in_the_next_
   assert train_runs(step_plan(), groups[:1], jobs=1, no_progress=True, on_trained=called.append,
                     deadline=time.time() - 1) == []
   assert called == [0, 0]
+
+
+def test_a_progress_line_is_one_write_so_that_worker_processes_do_not_interleave_it(monkeypatch):
+  # print() writes a line's text and its newline apart: two workers sharing a pipe interleaved them.
+  import sys
+
+  from eval.train_runs import _progress_bar
+
+  class Recorder:
+    def __init__(self):
+      self.writes = []
+
+    def write(self, text):
+      self.writes.append(text)
+
+    def flush(self):
+      pass
+
+  out = Recorder()
+  monkeypatch.setattr(sys, "stdout", out)
+  bar, progress = _progress_bar("guided seed 2", TrainConfig(epochs=50), True, 0)
+  progress(25, {"loss": 1.5, "validation_loss": 2.0, "validation_final_error": 0.25})
+  progress(26, {"loss": 1.0})  # not a 25th epoch: no line
+  bar.close()
+  assert out.writes == ["      guided seed 2 epoch 25: loss 1.5, validation 2, final error 0.25 m\n"]
