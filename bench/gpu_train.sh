@@ -18,8 +18,8 @@
 # --init-from`). Status: run end to end (and resumed) on CPU with tiny overrides, on H100s (2026-12-15 and
 # -16: results/gpu-h100-2026-12-16*, with PLAN and INIT_FROM) and on an H200 with TASK (2026-12-16, cut off
 # before its evaluations: results/cpu-2026-12-16-finger-friction); CHECKPOINTS and the start checkpoint's time
-# from the train command's start on CPU only (2026-12-17, tiny overrides, bench/device_setup.sh replaced by the
-# venv). Give TRAIN_TIMEOUT_S room below the call's limit (`run` may grant less than asked when little device time
+# from the train command's start on an H200 (2026-12-20, results/gpu-h200-2026-12-20-time-to-solve, two calls, the
+# second resuming the first) and an H100 (2026-12-21, results/gpu-h100-2026-12-21-time-to-solve). Give TRAIN_TIMEOUT_S room below the call's limit (`run` may grant less than asked when little device time
 # is left) for packing and evaluating.
 set -o pipefail
 mode=$1 name=$2 budget=$3 episodes=$4
