@@ -18,9 +18,9 @@ random weights as the paper does.
   DIR/reproduce.json              the command, the scale preset, hardware, wall time per stage
 
 The runs train side by side on a CPU (`--jobs`, eval/train_runs.py): each group of runs that share a compiled
-trainer in a worker process of its own, while this process tracks and evaluates. On an accelerator each column's
-seeds train as one program instead (`--seeds-together`, train.trainer.train_together): processes take turns on a
-card, and a wider batch is nearly free there.
+trainer in a worker process of its own, while this process tracks and evaluates. On an accelerator two processes
+(one's batch draw on the host overlaps the other's update; more take turns on the card), and each column's seeds
+train as one program (`--seeds-together`, train.trainer.train_together): a wider batch is nearly free there.
 
 `--resume` continues in an existing DIR: the plan is read from DIR/plan.npz, each run in DIR/runs/ continues
 from its latest checkpoint (`boxstep train --resume`; a finished run trains no more), a missing run is
@@ -81,9 +81,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
   p.add_argument("--jobs", type=_positive_int, metavar="J",
                  help="training runs at once, each group of runs that share a compiled trainer in its own process "
                       "(default: on a CPU one per group, up to one more than the cores and as many as the available "
-                      "memory holds at 3.5 GB each beside 1.5 GB for this process; on a GPU 1: processes on one "
-                      "card take turns on it and gain nothing, eval/train_runs.py; with J > 1 none preallocates "
-                      "the card's memory)")
+                      "memory holds at 3.5 GB each beside 1.5 GB for this process; on a GPU 2: one's host-side "
+                      "batch draw overlaps the other's update on the card, eval/train_runs.py; unless J is 1 none "
+                      "preallocates the card's memory)")
   p.add_argument("--seeds-together", action=argparse.BooleanOptionalAction, default=None,
                  help="train each column's seeds as one program (train.trainer.train_together: the same runs "
                       "but for float rounding, one vmapped epoch for all seeds); default on an accelerator, where "
@@ -272,10 +272,10 @@ def _command(args) -> str:
 
 
 def run(args) -> int:
-  if args.jobs is not None and args.jobs > 1:
-    # Worker processes sharing one accelerator: JAX would take 75 % of a GPU's memory for the first process that
-    # starts (this one), and each worker would ask for as much. Set before any JAX backend starts; a user's
-    # setting wins.
+  if args.jobs != 1:
+    # Worker processes sharing one accelerator (the default there is two): JAX would take 75 % of a GPU's memory
+    # for the first process that starts (this one), and each worker would ask for as much. Set before any JAX
+    # backend starts (so before the default is known); a user's setting wins. A CPU backend preallocates nothing.
     os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
   if args.stop_after is not None and not (math.isfinite(args.stop_after) and args.stop_after > 0):
     raise BoxstepError(f"--stop-after must be a number of seconds > 0, got {args.stop_after!r}")

@@ -5,9 +5,11 @@ Runs are grouped by what their trainer compiles (`train.trainer.get_trainer`'s k
 another on one compiled trainer, in one process. Different groups share nothing compiled, so on a CPU they gain
 from running side by side: a trainer's compile (most of a quick-scale run's first two minutes) keeps one core busy
 and leaves the others idle, and a reproduce alone on 2 cores used 1.26 of them on average (2026-12-17, quick
-scale, one group at a time); so on a CPU there may be one process more than the cores (`default_jobs`). On a GPU one
-job, in this process: processes on one card take turns on it, and gain nothing together (on an H200, four
-paper-scale training processes had 1.02× one's throughput, each epoch 3.9× as long; 2026-12-21,
+scale, one group at a time); so on a CPU there may be one process more than the cores (`default_jobs`). On a GPU two
+jobs: with the epoch's batch drawn on the host's CPU (the default there), one process's draw overlaps the other's
+update on the card, and the paper scale's guided and unguided columns at once had 1.26× one process's epochs an
+hour (an H100, 2026-12-22; bench/RESULTS.md). Beyond that processes take turns on the card: with the draw on it, four
+paper-scale training processes had 1.02× one's throughput, each epoch 3.9× as long (an H200, 2026-12-21,
 bench/concurrent_runs.py). What does gain there is a wider batch in one program (9 × 1024 states: 6.2×), so a
 group's runs that differ only in their seed can train as one program (`seed_batches`, `train_several`).
 
@@ -24,18 +26,22 @@ before it reports the interruption, so `--resume` loses nothing. A worker whose 
 SIGTERM (Linux), saves likewise and exits.
 
 A `deadline` (reproduce's `--stop-after`) bounds the training of one invocation: a batch of runs starts only with
-more than MIN_START_S of it left, and its time budget is cut to what is left. So the runs train in order, each
+more than MIN_START_S of it left (and, where it begins with an imitation start, as long again as one of its group
+took), and its epochs stop at the deadline (train.trainer: as a spent time budget stops them, the run's own
+`time_budget_s` untouched). So the runs train in order, each
 until it finishes or the time is up, and the next `--resume` goes on where this one stopped; a few long calls
 each spend one start (a restore and a compile) instead of one per group, which is what a call of the device tool
 gets on a GPU host. With a deadline, `on_trained` comes for every group after all the training, and only if every
 run has finished: an invocation that leaves a run unfinished evaluates nothing, and the one that finishes the last
 run evaluates them all (a column that finished in an early call would otherwise be evaluated again in each call
-after it). The deadline bounds the epochs, not an imitation start (train/imitation.py), which begins only inside
-the time left but runs to its end, nor the evaluations after it.
+after it). The deadline bounds the epochs, not an imitation start (train/imitation.py), which runs to its end once
+begun (the first of a group, with nothing to tell how long it takes, begins with MIN_START_S left), nor the
+evaluations after it.
 """
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import os
 import signal
@@ -75,7 +81,7 @@ MIN_START_S = 90.0
 def default_jobs(n_groups: int, available_memory: float | None) -> int:
   """On a CPU, a process per group up to one more than the cores, as many as `available_memory` (bytes, as
   `available_memory_bytes` reads it; None: unknown, no limit) holds at PROCESS_MEMORY_BYTES each beside the main
-  process's MAIN_PROCESS_BYTES (one job: the main process trains, no workers); on an accelerator, 1.
+  process's MAIN_PROCESS_BYTES (one job: the main process trains, no workers); on an accelerator, 2 (or 1 group).
 
   One more than the cores: a training process leaves part of its cores idle (a compile runs on one core, a
   quick-scale batch does not fill two), and on 2 cores the quick job's three groups took 15 min 38 s as three
@@ -85,7 +91,7 @@ def default_jobs(n_groups: int, available_memory: float | None) -> int:
 
   from boxstep_brax.provenance import usable_cores
   if jax.default_backend() != "cpu":
-    return 1
+    return min(2, n_groups)
   by_memory = n_groups
   if available_memory:
     by_memory = int((available_memory - MAIN_PROCESS_BYTES) // PROCESS_MEMORY_BYTES)
@@ -207,31 +213,34 @@ def seed_batches(group: list[tuple]) -> list[list[tuple]]:
 def train_group(plan, group: list[tuple], no_progress: bool, position: int = 0, together: bool = False,
                 deadline: float | None = None) -> list[str]:
   """Trains `group`'s runs, batch by batch; returns the names of the run directories that `deadline` (a
-  `time.time()`, or None) cut short or left unstarted."""
+  `time.time()`, or None) cut short or left unstarted. A batch starts before the deadline only with more than
+  MIN_START_S seconds of it left, and more by as long as an imitation start of the group took where the batch
+  begins with one (the deadline stops epochs, not a start)."""
   in_worker = multiprocessing.parent_process() is not None
   if in_worker:  # Ctrl-C interrupts a worker's training (train.trainer saves the last epoch), not its idling
     signal.signal(signal.SIGINT, signal.default_int_handler)
   unfinished: list[str] = []
   try:
     for batch in seed_batches(group) if together else [[run] for run in group]:
-      cut = [False] * len(batch)
       if deadline is not None:
         left = deadline - time.time()
-        if left <= MIN_START_S:
+        start_s = _imitation_start_seconds(group) if any(_begins_with_imitation(*run[1:]) for run in batch) else 0.0
+        if left <= MIN_START_S + start_s:
           waiting = _short_of_epochs(batch)
           if waiting:
             unfinished += [run_dir.name for _, _, run_dir in waiting]
             _say(f"      {', '.join(f'{label} seed {config.seed}' for label, config, _ in waiting)}: left to a "
-                 f"--resume, {max(left, 0):.0f} s of the deadline left")
+                 f"--resume, {max(left, 0):.0f} s of the deadline left"
+                 + (f" (an imitation start took {start_s:.0f} s)" if start_s else ""))
           continue
-        batch, cut = _within(batch, left)
       if len(batch) == 1:
         label, config, run_dir = batch[0]
-        train_one(plan, config, run_dir, no_progress, label, position)
+        ends = [train_one(plan, config, run_dir, no_progress, label, position, deadline)]
       else:
-        train_several(plan, batch, no_progress, position)
-      # A run stopped by its own time budget has ended, as without a deadline; one stopped by the deadline's has not.
-      unfinished += [run_dir.name for _, _, run_dir in _short_of_epochs([r for r, c in zip(batch, cut) if c])]
+        ends = train_several(plan, batch, no_progress, position, deadline)
+      # A run stopped by its own time budget has ended, as without a deadline; one stopped by the deadline has not.
+      unfinished += [run_dir.name for _, _, run_dir in
+                     _short_of_epochs([run for run, end in zip(batch, ends) if end == "deadline"])]
     return unfinished
   except KeyboardInterrupt:
     if in_worker and not multiprocessing.parent_process().is_alive():
@@ -249,12 +258,25 @@ def _short_of_epochs(batch: list[tuple]) -> list[tuple]:
   return [run for run in batch if _epochs_done(run[2]) < run[1].epochs]
 
 
-def _within(batch: list[tuple], left: float) -> tuple[list[tuple], list[bool]]:
-  """`batch` with each run's time budget cut to the `left` seconds of a deadline where its own is longer (or
-  none), and which runs were cut."""
-  cut = [config.time_budget_s is None or config.time_budget_s > left for _, config, _ in batch]
-  return [(label, config.model_copy(update={"time_budget_s": left}) if c else config, run_dir)
-          for (label, config, run_dir), c in zip(batch, cut)], cut
+def _begins_with_imitation(config, run_dir: Path) -> bool:
+  """Whether training `run_dir` on begins with an imitation start: it has one and has saved neither it nor an epoch
+  (train.trainer._train)."""
+  from train.checkpoints import LATEST, START, checkpoint_steps
+  steps = checkpoint_steps(run_dir)
+  return bool(config.imitation_iterations) and not steps[START] and not steps[LATEST]
+
+
+def _imitation_start_seconds(group: list[tuple]) -> float:
+  """The longest an imitation start of `group`'s runs took where one is saved (its iterations' seconds in
+  imitation.jsonl; its first includes the compiles), 0 where none is."""
+  from train.checkpoints import START, checkpoint_steps
+  from train.imitation import IMITATION_LOG
+  longest = 0.0
+  for _, _, run_dir in group:
+    log = run_dir / IMITATION_LOG
+    if checkpoint_steps(run_dir)[START] and log.is_file():
+      longest = max(longest, sum(json.loads(line)["seconds"] for line in log.read_text().splitlines() if line))
+  return longest
 
 
 def _worker_init() -> None:
@@ -298,9 +320,11 @@ def _epochs_done(run_dir: Path) -> int:
   return max(checkpoint_steps(run_dir)["latest"], default=-1) + 1
 
 
-def train_several(plan, batch: list[tuple], no_progress: bool, position: int = 0) -> None:
+def train_several(plan, batch: list[tuple], no_progress: bool, position: int = 0,
+                  deadline: float | None = None) -> list[str]:
   """Runs that differ only in their seed (a `seed_batches` batch), trained as one program
-  (`train.trainer.train_together`), continued if their directories hold them."""
+  (`train.trainer.train_together`), continued if their directories hold them; what stopped each (metrics'
+  stopped_by)."""
   from train.trainer import train_together
 
   resume = (batch[0][2] / "config.json").is_file()
@@ -312,14 +336,18 @@ def train_several(plan, batch: list[tuple], no_progress: bool, position: int = 0
   if no_progress:
     _say(f"      {batch[0][0]} seeds {', '.join(str(c.seed) for _, c, _ in batch)}: trained together, as one program")
   try:
-    train_together(plan, [c for _, c, _ in batch], [d for _, _, d in batch], [fn for _, fn in bars], resume=resume)
+    results = train_together(plan, [c for _, c, _ in batch], [d for _, _, d in batch], [fn for _, fn in bars],
+                             resume=resume, deadline=deadline)
   finally:
     for bar, _ in bars:
       bar.close()
+  return [metrics["stopped_by"] for _, _, metrics in results]
 
 
-def train_one(plan, config, run_dir: Path, no_progress: bool, kind: str, position: int = 0) -> None:
-  """One run, as `boxstep train --out run_dir` would train it (continued if run_dir holds one)."""
+def train_one(plan, config, run_dir: Path, no_progress: bool, kind: str, position: int = 0,
+              deadline: float | None = None) -> str:
+  """One run, as `boxstep train --out run_dir` would train it (continued if run_dir holds one); what stopped it
+  (metrics' stopped_by)."""
   from train.trainer import train
 
   label = f"{kind} seed {config.seed}"
@@ -334,7 +362,8 @@ def train_one(plan, config, run_dir: Path, no_progress: bool, kind: str, positio
   if resume:
     bar.update(_epochs_done(run_dir))
   try:
-    train(plan=plan, config=config, progress_fn=progress, checkpoint_dir=run_dir, resume=resume,
-          imitation_fn=imitation)
+    _, _, metrics = train(plan=plan, config=config, progress_fn=progress, checkpoint_dir=run_dir, resume=resume,
+                          imitation_fn=imitation, deadline=deadline)
   finally:
     bar.close()
+  return metrics["stopped_by"]

@@ -248,11 +248,14 @@ def test_dry_run_prints_every_runs_config_and_writes_nothing(tmp_path, capsys):
 
 def test_several_jobs_keep_jax_from_preallocating_the_accelerator(monkeypatch, capsys):
   # Set before any JAX backend starts: with the default 75 % of a GPU's memory taken by the main process, its
-  # workers would have none. One job leaves JAX's default; a user's own setting wins.
+  # workers would have none. One job leaves JAX's default; the default number (two on a GPU) does not; a user's
+  # own setting wins.
   environ = {k: v for k, v in os.environ.items() if k != "XLA_PYTHON_CLIENT_PREALLOCATE"}
   monkeypatch.setattr(os, "environ", environ)
   assert main(["reproduce", "--scale", "test", "--jobs", "1", "--dry-run"]) == 0
   assert "XLA_PYTHON_CLIENT_PREALLOCATE" not in environ
+  assert main(["reproduce", "--scale", "test", "--dry-run"]) == 0
+  assert environ.pop("XLA_PYTHON_CLIENT_PREALLOCATE") == "false"
   assert main(["reproduce", "--scale", "test", "--jobs", "3", "--dry-run"]) == 0
   assert environ["XLA_PYTHON_CLIENT_PREALLOCATE"] == "false"
   environ["XLA_PYTHON_CLIENT_PREALLOCATE"] = "true"

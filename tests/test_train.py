@@ -317,6 +317,25 @@ def test_a_spent_time_budget_ends_the_run_like_its_last_epoch(tiny_run, plan, tm
   assert json.loads((out / "config.json").read_text())["time_budget_s"] is None
 
 
+def test_a_deadline_ends_runs_alone_and_together_like_a_spent_budget(tiny_run, plan, tmp_path):
+  # reproduce --stop-after's deadline (eval/train_runs.py): the last epoch saved and validated, stopped_by says
+  # it was the deadline, and the runs' own time budgets (none) are left as they were for the next call.
+  import time
+  _, config, _, _ = tiny_run
+  config1 = TrainConfig(**dict(TINY, seed=1))
+  alone, dirs = tmp_path / "alone", [tmp_path / "s0", tmp_path / "s1"]
+  runs = [(train(plan=plan, config=config, checkpoint_dir=alone, deadline=time.time() - 1), alone)]
+  runs += list(zip(train_together(plan, [config, config1], dirs, deadline=time.time() - 1), dirs))
+  for (_, _, metrics), out in runs:
+    assert metrics["stopped_by"] == "deadline" and metrics["last_epoch"] == 0
+    assert "validation_loss" in metrics["history"][0]
+    assert checkpoints.checkpoint_steps(out)["latest"] == [0]
+    assert json.loads((out / "config.json").read_text())["time_budget_s"] is None
+  # A deadline far off stops nothing.
+  _, _, metrics = train(plan=plan, config=config, checkpoint_dir=alone, resume=True, deadline=time.time() + 3600)
+  assert metrics["stopped_by"] == "epochs" and metrics["last_epoch"] == config.epochs - 1
+
+
 def test_a_run_started_from_another_runs_parameters(tiny_run, plan, tmp_path):
   source, config, params, _ = tiny_run
   leaves = lambda p: [np.asarray(a) for a in jax.tree_util.tree_leaves(p)]  # noqa: E731

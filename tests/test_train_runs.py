@@ -128,7 +128,7 @@ def test_seed_batches_put_a_columns_seeds_in_one_program_and_imitation_runs_alon
                                                               ["guided_imitation"]]
 
 
-def test_a_deadline_cuts_a_runs_time_budget_and_its_group_trains_on_in_the_next_call(tmp_path, monkeypatch):
+def test_a_deadline_stops_a_runs_epochs_and_its_group_trains_on_in_the_next_call(tmp_path, monkeypatch):
   import json
   import time
 
@@ -150,7 +150,8 @@ def test_a_deadline_cuts_a_runs_time_budget_and_its_group_trains_on_in_the_next_
   # The first epoch outlasts the 10 ms: the run stops after it, saved, and has not finished. (Half a second was
   # not enough where this process had compiled the run already: three epochs fit in it, 2026-12-22.)
   assert left_out == ["guided_s0"] and called == [] and epochs() == [0]
-  assert 0 < json.loads((run_dir / "config.json").read_text())["time_budget_s"] <= 0.01
+  # The deadline is the invocation's, not the run's: its saved config keeps its own (no) time budget.
+  assert json.loads((run_dir / "config.json").read_text())["time_budget_s"] is None
   # Without a deadline it trains on from its checkpoint to its last epoch, and its group has trained.
   assert train_runs(step_plan(), [[("guided", config, run_dir)]], jobs=1, no_progress=True,
                     on_trained=called.append) == []
@@ -189,3 +190,36 @@ def test_a_progress_line_is_one_write_so_that_worker_processes_do_not_interleave
   progress(26, {"loss": 1.0})  # not a 25th epoch: no line
   bar.close()
   assert out.writes == ["      guided seed 2 epoch 25: loss 1.5, validation 2, final error 0.25 m\n"]
+
+
+def test_an_imitation_start_begins_before_a_deadline_only_with_as_long_as_another_seeds_took_left(
+    tmp_path, monkeypatch, capsys):
+  # The deadline stops epochs, not an imitation start: begun with too little left, a start (147-185 s on an H100
+  # at the paper scale) would run on past it, and past the call that gave the deadline.
+  import json
+  import time
+
+  import eval.train_runs
+  from eval.train_runs import train_group
+
+  config = run_configs(get_scale("test"))["guided_imitation", 0]
+  assert config.imitation_iterations > 0
+  done, new = tmp_path / "guided_imitation_s0", tmp_path / "guided_imitation_s1"
+  # Seed 0's start is saved (an Orbax step folder is a checkpoint once its metadata is written) and took 300 s.
+  (done / "checkpoints" / "start" / "0").mkdir(parents=True)
+  (done / "checkpoints" / "start" / "0" / "_CHECKPOINT_METADATA").write_text("{}")
+  (done / "imitation.jsonl").write_text("".join(json.dumps({"iteration": i, "seconds": s}) + "\n"
+                                                for i, s in enumerate([120.0, 90.0, 90.0])))
+  trained = []
+  monkeypatch.setattr(eval.train_runs, "train_one",
+                      lambda plan, config, run_dir, *args: trained.append(run_dir.name) or "epochs")
+  group = [("guided_imitation", config.model_copy(update={"seed": 1}), new), ("guided_imitation", config, done)]
+  # 200 s left: enough to go on from seed 0's start (over MIN_START_S), not for seed 1's own.
+  assert train_group(None, group, True, deadline=time.time() + 200) == ["guided_imitation_s1"]
+  assert trained == ["guided_imitation_s0"]
+  out = capsys.readouterr().out
+  assert "guided_imitation seed 1: left to a --resume" in out and "(an imitation start took 300 s)" in out
+  # 500 s left (over 300 + MIN_START_S): both.
+  trained.clear()
+  assert train_group(None, group, True, deadline=time.time() + 500) == []
+  assert trained == ["guided_imitation_s1", "guided_imitation_s0"]

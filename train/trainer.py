@@ -450,7 +450,8 @@ def get_trainer(plan: Plan, config: TrainConfig) -> Trainer:
 def train(environment=None, plan: Plan | None = None, config: TrainConfig | None = None,
           progress_fn: Callable[[int, dict], None] = lambda *_: None, checkpoint_dir: str | Path | None = None,
           resume: bool = False, stop_after: int | None = None, init_from: str | Path | None = None,
-          init_checkpoint: str | int = "best", imitation_fn: Callable[[dict], None] | None = None):
+          init_checkpoint: str | int = "best", imitation_fn: Callable[[dict], None] | None = None,
+          deadline: float | None = None):
   """Trains the policy (Table 2's MLP unless config.hidden_sizes says otherwise) by guided (or unguided) APG;
   returns (make_policy, params, metrics).
 
@@ -461,7 +462,9 @@ def train(environment=None, plan: Plan | None = None, config: TrainConfig | None
   run's checkpoint `init_checkpoint` ('best', 'latest' or an epoch) with a fresh optimizer: a warm start
   under new settings, e.g. a policy that has learnt one phase of the task trained on with new targets.
   With `config.imitation_iterations` > 0 (and no `init_from`), the run starts from the imitation start of
-  train/imitation.py; `imitation_fn` receives each of its iterations' rows.
+  train/imitation.py; `imitation_fn` receives each of its iterations' rows. `deadline` (a `time.time()`) ends
+  the epochs as a spent time budget does, the last one saved (metrics' stopped_by 'deadline'); it is counted
+  from the first epoch on, so an imitation start begun before it runs to its end.
   """
   del environment
   if plan is None:
@@ -469,11 +472,12 @@ def train(environment=None, plan: Plan | None = None, config: TrainConfig | None
   config = config or TrainConfig()
   with jax.enable_x64(config.float64):
     return _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_from, init_checkpoint,
-                  imitation_fn)
+                  imitation_fn, deadline)
 
 
 def train_together(plan: Plan, configs: list[TrainConfig], checkpoint_dirs: list[str | Path],
-                   progress_fns: list[Callable[[int, dict], None]] | None = None, resume: bool = False) -> list:
+                   progress_fns: list[Callable[[int, dict], None]] | None = None, resume: bool = False,
+                   deadline: float | None = None) -> list:
   """Runs whose configs differ only in their seed, trained as one program: each epoch is one call of the seeds'
   vmapped Algorithm 2 epoch (`Trainer.seeds_epoch_step`), each seed with its own parameters, optimizer state,
   batches and DAgger draws, and each run's directory as `train` writes it. The runs equal those trained alone
@@ -485,7 +489,8 @@ def train_together(plan: Plan, configs: list[TrainConfig], checkpoint_dirs: list
 
   Each run's env_steps_per_s is its own |B|·N over the joint epoch's seconds. No imitation start and no warm
   start (train them alone). With `resume`, every run continues from its latest checkpoint, and all must be at the
-  same epoch. A Ctrl-C saves every run's last epoch. Returns `train`'s (make_policy, params, metrics) per run.
+  same epoch. A Ctrl-C saves every run's last epoch; `deadline` as in `train`. Returns `train`'s
+  (make_policy, params, metrics) per run.
   """
   if not configs or len(configs) != len(checkpoint_dirs):
     raise BoxstepError("train_together: one checkpoint directory per config, at least one")
@@ -498,10 +503,10 @@ def train_together(plan: Plan, configs: list[TrainConfig], checkpoint_dirs: list
     raise BoxstepError("train_together: runs with an imitation start (imitation_iterations > 0) train alone")
   progress_fns = progress_fns or [lambda *_: None] * len(configs)
   with jax.enable_x64(configs[0].float64):
-    return _train_together(plan, configs, [Path(d) for d in checkpoint_dirs], progress_fns, resume)
+    return _train_together(plan, configs, [Path(d) for d in checkpoint_dirs], progress_fns, resume, deadline)
 
 
-def _train_together(plan, configs, checkpoint_dirs, progress_fns, resume):
+def _train_together(plan, configs, checkpoint_dirs, progress_fns, resume, deadline):
   for d, c in zip(checkpoint_dirs, configs):  # every target checked before any is written
     checkpoints.check_run_target(d, c, plan, resume)
   trainers = [get_trainer(plan, c) for c in configs]
@@ -522,7 +527,9 @@ def _train_together(plan, configs, checkpoint_dirs, progress_fns, resume):
     for run in runs:
       run.close()
     raise
-  books = [_RunBook(tr, c, run, fn, start_epoch) for tr, c, run, fn in zip(trainers, configs, runs, progress_fns)]
+  deadline_s = _seconds_to(deadline)
+  books = [_RunBook(tr, c, run, fn, start_epoch, deadline_s)
+           for tr, c, run, fn in zip(trainers, configs, runs, progress_fns)]
   config = configs[0]
   stacked = jax.tree_util.tree_map(lambda *leaves: jp.stack(leaves), *states)
   keys = jp.stack([tr.epoch_key for tr in trainers])
@@ -548,13 +555,13 @@ def _train_together(plan, configs, checkpoint_dirs, progress_fns, resume):
         figures = jax.device_get(trainers[0].seeds_validation(stacked, validation_states,
                                                               config.validation_rollout_steps))
         validated = [validation_row([f[i] for f in figures], config) for i in range(len(books))]
-      out_of_time = [book.record(epoch, state, row, seconds, elapsed, v)
-                     for book, state, row, v in zip(books, states, rows, validated)]
+      ends = [book.record(epoch, state, row, seconds, elapsed, v)
+              for book, state, row, v in zip(books, states, rows, validated)]
       interrupt.check()
       for book, state in zip(books, states):
         book.check_finite(state, epoch)
-      if any(out_of_time):
-        stopped_by = "time_budget"
+      if ends[0] is not None:  # configs equal but for the seed: the same budget and deadline
+        stopped_by = ends[0]
         break
   except KeyboardInterrupt:
     saved = [book.interrupted(state) for book, state in zip(books, states)]
@@ -640,7 +647,7 @@ def _imitation_start(trainer: Trainer, state: TrainState, config: TrainConfig, r
 
 
 def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_from, init_checkpoint,
-           imitation_fn):
+           imitation_fn, deadline):
   record = None
   if init_from is not None:
     if config.imitation_iterations:
@@ -676,7 +683,7 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_f
     state, last = run.restore_latest(state)
     start_epoch = last + 1
 
-  book = _RunBook(trainer, config, run, progress_fn, start_epoch)
+  book = _RunBook(trainer, config, run, progress_fn, start_epoch, _seconds_to(deadline))
   t_start = time.perf_counter()
   end = config.epochs if stop_after is None else min(config.epochs, start_epoch + stop_after)
   stopped_by = "epochs" if end == config.epochs else "stop_after"
@@ -688,11 +695,11 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_f
       new_state, metrics = trainer.epoch_step(state, epoch)
       row = _host(metrics)
       state, book.last_epoch = new_state, epoch
-      out_of_time = book.record(epoch, state, row, time.perf_counter() - t0, time.perf_counter() - t_start)
+      end_by = book.record(epoch, state, row, time.perf_counter() - t0, time.perf_counter() - t_start)
       interrupt.check()
       book.check_finite(state, epoch)
-      if out_of_time:
-        stopped_by = "time_budget"
+      if end_by is not None:
+        stopped_by = end_by
         break
   except KeyboardInterrupt:
     saved = book.interrupted(state)
@@ -706,37 +713,50 @@ def _train(plan, config, progress_fn, checkpoint_dir, resume, stop_after, init_f
   return book.result(state, stopped_by)
 
 
+def _seconds_to(deadline: float | None) -> float | None:
+  """A `time.time()` deadline as seconds from now (None: none)."""
+  return None if deadline is None else deadline - time.time()
+
+
 class _RunBook:
   """One run's bookkeeping after each epoch, the same for a run trained alone (`_train`) and for one of several
   trained as one program (`_train_together`): its metrics row, validation, best and latest checkpoints, progress,
   the stop on non-finite epochs, and what a Ctrl-C saves."""
 
-  def __init__(self, trainer: Trainer, config: TrainConfig, run, progress_fn, start_epoch: int):
+  def __init__(self, trainer: Trainer, config: TrainConfig, run, progress_fn, start_epoch: int,
+               deadline_s: float | None = None):
     self.trainer, self.config, self.run, self.progress_fn = trainer, config, run, progress_fn
+    # `deadline_s`: a deadline as seconds from the epoch loop's start (see _seconds_to), so that `due` depends on
+    # the elapsed seconds alone and says the same when asked twice in an epoch (train_together asks before `record`).
+    self.deadline_s = deadline_s
     self.history: list[dict] = []
     self.best = run.best_value() if run is not None else float("inf")
     self.best_epoch = run.best.best_step() if run is not None else None
     self.start_epoch, self.last_epoch = start_epoch, start_epoch - 1
     self.skipped_total = 0
 
-  def due(self, epoch: int, elapsed: float) -> tuple[bool, bool, bool]:
-    """(the run's time budget is spent, `epoch` is its last, it validates) after `epoch`, `elapsed` seconds
-    since the loop began."""
+  def due(self, epoch: int, elapsed: float) -> tuple[str | None, bool, bool]:
+    """(what ends the run after `epoch`: 'time_budget', 'deadline' or None; `epoch` is its last; it validates),
+    `elapsed` seconds since the loop began."""
     config = self.config
-    out_of_time = config.time_budget_s is not None and elapsed >= config.time_budget_s
-    final = epoch == config.epochs - 1 or out_of_time
-    return out_of_time, final, epoch % config.validation_every == 0 or final
+    end_by = None
+    if config.time_budget_s is not None and elapsed >= config.time_budget_s:
+      end_by = "time_budget"
+    elif self.deadline_s is not None and elapsed >= self.deadline_s:
+      end_by = "deadline"
+    final = epoch == config.epochs - 1 or end_by is not None
+    return end_by, final, epoch % config.validation_every == 0 or final
 
   def record(self, epoch: int, state: TrainState, row: dict, seconds: float, elapsed: float,
-             validated: dict | None = None) -> bool:
+             validated: dict | None = None) -> str | None:
     """Books `epoch` (the caller has set `last_epoch` to it with the state), done in `seconds` (`elapsed` since
-    the loop began), with its state and host metrics `row`; True if the run's time budget is spent. `validated`:
+    the loop began), with its state and host metrics `row`; what ends the run here, as `due` says. `validated`:
     the epoch's validation row if the caller has computed it (when `due` says so), else it is computed here."""
     config, run = self.config, self.run
     self.skipped_total += row["skipped"]
     row.update(epoch=epoch, wall_time=round(elapsed, 3),
                env_steps_per_s=config.batch_size * config.horizon / seconds, skipped_total=self.skipped_total)
-    out_of_time, final, validate = self.due(epoch, elapsed)
+    end_by, final, validate = self.due(epoch, elapsed)
     if validate:
       row.update(validated if validated is not None else validation(self.trainer, state, config))
     self.history.append(row)
@@ -748,7 +768,7 @@ class _RunBook:
       if (epoch + 1) % config.checkpoint_every == 0 or final:
         run.save_latest(epoch, state)
     self.progress_fn(epoch, row)
-    return out_of_time
+    return end_by
 
   def check_finite(self, state: TrainState, epoch: int) -> None:
     config, run = self.config, self.run
