@@ -11,7 +11,8 @@
 # carrying .whl and .gpu_carry, with its timeout ~70 s over TIMEOUT_S (the wheels' install before, the packing after):
 #   [SCALE=paper] [SEEDS=3] [JOBS=2] bash bench/gpu_reproduce.sh [STOP_AFTER_S] [TIMEOUT_S]
 # TIMEOUT_S sends the reproduce a Ctrl-C (each run saves its last epoch) if it is still going, as it can be after
-# STOP_AFTER_S: the deadline bounds the epochs, not an imitation start begun before it, nor the evaluations. On
+# STOP_AFTER_S: the deadline bounds the epochs, not an imitation start begun before it (one begins only with 90 s
+# more left than another seed's start took, the first with 90 s), nor the evaluations. On
 # 2026-12-22 a Ctrl-C that came just after an imitation start had not landed 40 s later (a compile does not stop
 # for it, presumably), when the call's limit killed the packing: leave TIMEOUT_S that margin.
 # Each column's seeds train as one program (`--seeds-together`, its default on a GPU), the batch drawn on the host's
