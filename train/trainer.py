@@ -463,8 +463,8 @@ def train(environment=None, plan: Plan | None = None, config: TrainConfig | None
   under new settings, e.g. a policy that has learnt one phase of the task trained on with new targets.
   With `config.imitation_iterations` > 0 (and no `init_from`), the run starts from the imitation start of
   train/imitation.py; `imitation_fn` receives each of its iterations' rows. `deadline` (a `time.time()`) ends
-  the epochs as a spent time budget does, the last one saved (metrics' stopped_by 'deadline'); it is counted
-  from the first epoch on, so an imitation start begun before it runs to its end.
+  the epochs as a spent time budget does, the last one saved (metrics' stopped_by 'deadline'); it is looked at
+  after each epoch, so an imitation start runs to its end, and one epoch follows, however late.
   """
   del environment
   if plan is None:
