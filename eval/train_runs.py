@@ -41,7 +41,6 @@ evaluations after it.
 
 from __future__ import annotations
 
-import json
 import multiprocessing
 import os
 import signal
@@ -269,14 +268,10 @@ def _begins_with_imitation(config, run_dir: Path) -> bool:
 def _imitation_start_seconds(group: list[tuple]) -> float:
   """The longest an imitation start of `group`'s runs took where one is saved (its iterations' seconds in
   imitation.jsonl; its first includes the compiles), 0 where none is."""
-  from train.checkpoints import START, checkpoint_steps
+  from train.checkpoints import START, checkpoint_steps, read_jsonl
   from train.imitation import IMITATION_LOG
-  longest = 0.0
-  for _, _, run_dir in group:
-    log = run_dir / IMITATION_LOG
-    if checkpoint_steps(run_dir)[START] and log.is_file():
-      longest = max(longest, sum(json.loads(line)["seconds"] for line in log.read_text().splitlines() if line))
-  return longest
+  return max([sum(row["seconds"] for row in read_jsonl(run_dir / IMITATION_LOG))
+              for _, _, run_dir in group if checkpoint_steps(run_dir)[START]], default=0.0)
 
 
 def _worker_init() -> None:
@@ -355,8 +350,11 @@ def train_one(plan, config, run_dir: Path, no_progress: bool, kind: str, positio
 
   def imitation(row):
     if no_progress or row["iteration"] + 1 == config.imitation_iterations:
-      bar.write(f"      {label} imitation {row['iteration'] + 1}/{config.imitation_iterations}: validation final "
-                f"error {row['validation_final_error']:.3g} m")
+      # Under the bars, tqdm's own write; without them, one write a line like the epochs' (tqdm writes the
+      # newline apart).
+      (_say if no_progress else bar.write)(
+          f"      {label} imitation {row['iteration'] + 1}/{config.imitation_iterations}: validation final "
+          f"error {row['validation_final_error']:.3g} m")
 
   resume = (run_dir / "config.json").is_file()
   if resume:
