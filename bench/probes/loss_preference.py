@@ -2,9 +2,10 @@
 
   python bench/probes/loss_preference.py RUN_A CKPT_A RUN_B CKPT_B [BATCH] [DAGGER_BATCHES]
 
-Both runs must share the plan and the training settings (the same env, targets and loss). The training
-loss of an epoch is the mean N-step loss over a batch drawn by Algorithm 2 from the current policy: with
-probability ε a DAgger batch of that policy's states, else G1 or G2 samples. So this probe draws, with A
+Both runs must share the plan. Both policies are scored by A's training settings (env, targets and loss),
+whatever B was trained with. The training loss of an epoch is the mean N-step loss over a batch drawn by
+Algorithm 2 from the current policy: with probability ε a DAgger batch of that policy's states, else G1 or G2
+samples. So this probe draws, with A
 as the current policy, BATCH G1 samples, BATCH G2 samples and DAGGER_BATCHES DAgger batches of A (and of B),
 and prints the mean loss (and each eq. (1) term) of A and of B on each set. Where B's loss is lower on
 A's own training distribution, a descent step from A moves toward B: the objective, not the optimizer,
@@ -27,8 +28,11 @@ batch = int(sys.argv[5]) if len(sys.argv) > 5 else 128
 dagger_batches = int(sys.argv[6]) if len(sys.argv) > 6 else 8
 pa, na, cfg_a, plan_a, ep_a = load_policy(run_a, ck_a)
 pb, nb, cfg_b, plan_b, ep_b = load_policy(run_b, ck_b)
-if plan_fingerprint(plan_a) != plan_fingerprint(plan_b) or cfg_a.epoch_settings() != cfg_b.epoch_settings():
-  sys.exit("the two runs differ in their plan or training settings: their losses are not the same function")
+if plan_fingerprint(plan_a) != plan_fingerprint(plan_b):
+  sys.exit("the two runs have different plans: A's loss has other targets than the one B was trained for")
+# Both policies are scored by A's trainer (A's loss, targets and batches), so B may come from a run with other
+# settings: e.g. the imitation start, trained with relocation transits, asked whether A's own objective prefers it.
+other_settings = cfg_a.epoch_settings() != cfg_b.epoch_settings()
 trainer = Trainer(plan_a, cfg_a)
 task, cfg = trainer.task, cfg_a
 
@@ -91,6 +95,8 @@ for name, params in (("A", pa), ("B", pb)):
 
 print(f"A = {run_a} {ck_a} (epoch {ep_a}); B = {run_b} {ck_b} (epoch {ep_b}); N = {cfg.horizon}, "
       f"|B| = {cfg.batch_size}")
+if other_settings:
+  print("B was trained with other settings than A: both are scored by A's loss, targets and batches")
 terms = None
 for name, states in sets.items():
   s = summary(states)
