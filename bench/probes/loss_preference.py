@@ -5,11 +5,11 @@
 Both runs must share the plan. Both policies are scored by A's training settings (env, targets and loss),
 whatever B was trained with. The training loss of an epoch is the mean N-step loss over a batch drawn by
 Algorithm 2 from the current policy: with probability ε a DAgger batch of that policy's states, else G1 or G2
-samples. So this probe draws, with A
-as the current policy, BATCH G1 samples, BATCH G2 samples and DAGGER_BATCHES DAgger batches of A (and of B),
-and prints the mean loss (and each eq. (1) term) of A and of B on each set. Where B's loss is lower on
-A's own training distribution, a descent step from A moves toward B: the objective, not the optimizer,
-prefers B. Episodes with a non-finite loss are left out of both means (as the trainer does), and counted.
+samples. So this probe draws, with A as the current policy, BATCH G1 samples, BATCH G2 samples and
+DAGGER_BATCHES DAgger batches of A (and of B), and prints the mean loss (and each eq. (1) term) of A and of B on
+each set. Where B's loss is lower on A's own training distribution, the objective, not the optimizer, prefers
+B (B need not be within a descent step of A: a lower loss says where descent could lead, not that it does).
+Episodes with a non-finite loss are left out of both means (as the trainer does), and counted.
 """
 import sys
 
