@@ -290,3 +290,25 @@ def test_a_wider_network_is_restored_from_its_config(plan, tmp_path):
   obs = jax.random.normal(jax.random.PRNGKey(4), (5, 12))
   expected = networks.PolicyMLP(hidden_sizes=(24, 6)).apply(params, obs)
   np.testing.assert_allclose(networks.apply_policy(restored, obs), expected, rtol=1e-6)
+
+
+def test_a_run_with_normalised_observations_is_restored_with_its_normalizer(plan, tmp_path):
+  """normalize_observations (off by default) saves Brax's running statistics beside the parameters; the
+  restored policy applies them under jit, as `boxstep eval`'s rollout does, and acts as the saved one."""
+  from brax.training.acme import running_statistics, specs
+
+  from train import networks
+  from train.checkpoints import RunDirectory, load_policy
+  from train.config import TrainConfig
+  config = TrainConfig.create(normalize_observations=True)
+  params = networks.init_policy_params(jax.random.PRNGKey(5))
+  seen = 3.0 + 2.0 * jax.random.normal(jax.random.PRNGKey(6), (40, 12))
+  normalizer = running_statistics.update(running_statistics.init_state(specs.Array((12,), jp.float32)), seen)
+  run = RunDirectory(tmp_path / "normalised", config, plan)
+  run.save_latest(0, {"params": params, "normalizer": normalizer})
+  run.close()
+  restored, restored_normalizer, _, _, _ = load_policy(tmp_path / "normalised", "latest")
+  assert int(restored_normalizer.count) == 40
+  obs = jax.random.normal(jax.random.PRNGKey(7), (5, 12))
+  act = jax.jit(lambda p, n, o: networks.make_policy(p, n)(o))
+  np.testing.assert_allclose(act(restored, restored_normalizer, obs), act(params, normalizer, obs), rtol=1e-6)

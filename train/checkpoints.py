@@ -349,12 +349,20 @@ def load_policy(run_dir: str | os.PathLike, which: str | int = "best"):
                        f"(hidden sizes {list(config.hidden_sizes)})")
   normalizer = None
   if config.normalize_observations:
-    from brax.training.acme import running_statistics
-    n = tree["state"]["normalizer"]
-    normalizer = running_statistics.RunningStatisticsState(
-        count=np.asarray(n["count"]), mean=np.asarray(n["mean"]), summed_variance=np.asarray(n["summed_variance"]),
-        std=np.asarray(n["std"]))
+    normalizer = _restored_normalizer(tree["state"]["normalizer"])
   return params, normalizer, config, plan, int(tree["epoch"])
+
+
+def _restored_normalizer(saved: dict):
+  """Brax's observation normalizer from its restored dict: onto Brax's own initial state, so that its
+  structure (a count held as a two-part UInt64, std_eps) is Brax's whatever its version, and only the values
+  are the checkpoint's."""
+  import flax.serialization
+  from brax.training.acme import running_statistics, specs
+
+  from boxstep_brax.env import STATE_SIZE
+  template = running_statistics.init_state(specs.Array((STATE_SIZE,), np.dtype(saved["mean"].dtype)))
+  return flax.serialization.from_state_dict(template, jax.tree_util.tree_map(np.asarray, saved))
 
 
 def initial_parameters(run_dir: str | os.PathLike, which: str | int = BEST):
