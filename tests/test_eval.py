@@ -297,6 +297,7 @@ def test_a_run_with_normalised_observations_is_restored_with_its_normalizer(plan
   restored policy applies them under jit, as `boxstep eval`'s rollout does, and acts as the saved one."""
   from brax.training.acme import running_statistics, specs
 
+  from boxstep_brax.errors import BoxstepError
   from train import networks
   from train.checkpoints import RunDirectory, load_policy
   from train.config import TrainConfig
@@ -312,3 +313,9 @@ def test_a_run_with_normalised_observations_is_restored_with_its_normalizer(plan
   obs = jax.random.normal(jax.random.PRNGKey(7), (5, 12))
   act = jax.jit(lambda p, n, o: networks.make_policy(p, n)(o))
   np.testing.assert_allclose(act(restored, restored_normalizer, obs), act(params, normalizer, obs), rtol=1e-6)
+  # A checkpoint without one (its config edited to normalize afterwards) is refused in one line.
+  plain = RunDirectory(tmp_path / "plain", config, plan)
+  plain.save_latest(0, {"params": params})
+  plain.close()
+  with pytest.raises(BoxstepError, match="no observation normalizer"):
+    load_policy(tmp_path / "plain", "latest")

@@ -349,7 +349,11 @@ def load_policy(run_dir: str | os.PathLike, which: str | int = "best"):
                        f"(hidden sizes {list(config.hidden_sizes)})")
   normalizer = None
   if config.normalize_observations:
-    normalizer = _restored_normalizer(tree["state"]["normalizer"])
+    try:
+      normalizer = _restored_normalizer(tree["state"]["normalizer"])
+    except (KeyError, TypeError, ValueError):
+      raise BoxstepError(f"{run_dir}: checkpoint {kind}/{step} holds no observation normalizer that Brax's "
+                         "running statistics can take, though its config normalizes observations") from None
   return params, normalizer, config, plan, int(tree["epoch"])
 
 
