@@ -6,7 +6,8 @@ Eq. (1)'s plan target starts at the plan state nearest the initial state and mov
 step, whatever the box does. A policy that pushes the box faster than the plan pays the box-to-plan term for
 being ahead. Both policies are rolled out in A's env (A's plan, targets and physics) from the same SAMPLES
 (default 512) G1 states for A's horizon N; prints the box's x minus its target's x at the end, and how far each
-travelled.
+travelled. The target is the row of A's target table at the episode's plan index: exact for a run without
+`episode_transits` or `past_goal_hold` (the paper's guided column), whose own per-episode targets it ignores.
 """
 import sys
 
