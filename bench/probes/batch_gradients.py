@@ -14,6 +14,7 @@ import sys
 import jax
 import jax.numpy as jp
 import numpy as np
+from jax.flatten_util import ravel_pytree
 
 jax.config.update("jax_enable_x64", True)
 from boxstep_brax.sampler import sample_states  # noqa: E402
@@ -22,9 +23,8 @@ from train.reset import dagger_batch  # noqa: E402
 from train.trainer import Trainer, mean_of_finite_episodes, plan_fingerprint  # noqa: E402
 
 args = sys.argv[1:]
-run_a, ck_a = args[:2]
-run_b, ck_b = (args[2:4] if len(args) >= 4 else (None, None))
-batch = int(args[4] if len(args) >= 5 else args[2] if len(args) == 3 else 256)
+batch = int(args.pop()) if len(args) in (3, 5) else 256  # BATCH is the odd argument out
+run_a, ck_a, run_b, ck_b = (args + [None, None])[:4]
 pa, _, cfg, plan, ep_a = load_policy(run_a, ck_a)
 trainer = Trainer(plan, cfg)
 pb = None
@@ -35,7 +35,7 @@ if run_b is not None:
 
 
 def flat(tree):
-  return jp.concatenate([jp.ravel(x) for x in jax.tree_util.tree_leaves(tree)])
+  return ravel_pytree(tree)[0]
 
 
 @jax.jit

@@ -11,6 +11,7 @@ import sys
 
 import jax
 import numpy as np
+from jax.flatten_util import ravel_pytree
 
 jax.config.update("jax_enable_x64", True)
 from train.checkpoints import load_policy  # noqa: E402
@@ -18,7 +19,7 @@ from train.trainer import Trainer  # noqa: E402
 
 
 def flat(tree):
-  return np.concatenate([np.ravel(np.asarray(x)) for x in jax.tree_util.tree_leaves(tree)])
+  return np.asarray(ravel_pytree(tree)[0])
 
 
 for run in sys.argv[1:]:
