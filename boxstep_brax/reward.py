@@ -28,6 +28,14 @@ A finger cannot pull a box back, so the goal as the target of such a state is a 
 the loss is what the policy can change (stopping the box, the finger's place). An episode that starts short of
 the goal keeps the goal as its target when it crosses it, so pushing through is still penalised.
 
+With `target_catch_up` (guided), the plan index is never left behind the box: after the clock's step, it moves
+on to the plan state, at or after it, whose box pose is nearest to x's box (`box_pose_error`, the loss's own
+measure). A box behind the clock keeps the clock's target (the clock's row is then the nearest of those at or
+after it, on a plan that moves the box away from where it was); a box ahead of it gets the target where it is,
+not one it has left behind. Why: eq. (1)'s clock-indexed target charges a policy that pushes faster than the
+plan for its lead (results/gpu-h100-2026-12-22-paper-partial, "Which policy the guided loss prefers"). An
+episode's own transit still holds the index.
+
 State bookkeeping: `state.info['plan_index']` (int32) is the index of the target of the current state (during
 an episode's own transit, the index it resumes at); `state.info['episode_step']` counts control steps;
 `state.metrics` holds each unweighted term of eq. (1) as `loss/og`, `loss/oo`, `loss/mm`, `loss/ov`,
@@ -72,8 +80,11 @@ class PlanRewardWrapper(Wrapper):
 
   def __init__(self, env: Env, plan: Plan | None = None, weights: LossWeights | None = None,
                guided: bool = True, transit_speed: float = 0.0, episode_transits: bool = False,
-               relocation_gate: float = 0.0, transit_finger_weight: float = 1.0, past_goal_hold: bool = False):
+               relocation_gate: float = 0.0, transit_finger_weight: float = 1.0, past_goal_hold: bool = False,
+               target_catch_up: bool = False):
     super().__init__(env)
+    if target_catch_up and not guided:
+      raise BoxstepError("PlanRewardWrapper: target_catch_up needs guided mode (unguided, the goal is the target)")
     if past_goal_hold and not guided:
       raise BoxstepError("PlanRewardWrapper: past_goal_hold needs guided mode (unguided, the goal is the target)")
     if not (math.isfinite(transit_finger_weight) and transit_finger_weight >= 1):
@@ -123,6 +134,7 @@ class PlanRewardWrapper(Wrapper):
     self._transit_rows = transit_rows  # (N,) bool: the plan-table targets that lie on a relocation transit
     self._goal = jp.asarray(task.goal_pose)
     self.past_goal_hold = bool(past_goal_hold)
+    self.target_catch_up = bool(target_catch_up)
 
   @property
   def plan_length(self) -> int:
@@ -176,13 +188,20 @@ class PlanRewardWrapper(Wrapper):
     own transit and then advances one a step, clamped at the last target. With a relocation gate it also
     holds at the last target before a relocation while x's box is farther from that target's box than the
     gate (box_pose_error, the loss's own measure): the finger target does not leave a box that has not got
-    where the plan relocates (a pivot behind the plan's pace), nor does the box target run on meanwhile."""
+    where the plan relocates (a pivot behind the plan's pace), nor does the box target run on meanwhile. With
+    `target_catch_up`, the index then moves on to the nearest of the targets at or after it to x's box."""
     k = info[EPISODE_STEP] + 1
     index = jp.minimum(info[PLAN_INDEX] + 1, self.plan_length - 1)
     if self.relocation_gate > 0:
       here = info[PLAN_INDEX]
       away = box_pose_error_sq(x[0:3], self.plan_configs[here, 0:3], self.weights.box_angle_scale)
       index = jp.where(self._gates[here] & (away > self.relocation_gate ** 2), here, index)
+    if self.target_catch_up:
+      rows = jp.arange(self.plan_length)
+      scale = self.weights.box_angle_scale
+      away = jax.vmap(lambda target: box_pose_error_sq(x[0:3], target, scale))(self.plan_configs[:, 0:3])
+      # argmin takes the first of equal distances: where the plan holds its box still, the clock's row.
+      index = jp.argmin(jp.where(rows >= index, away, jp.inf)).astype(index.dtype)
     if self.episode_transits:
       index = jp.where(k > info[TRANSIT_STEPS], index, info[PLAN_INDEX])
     return {PLAN_INDEX: index, EPISODE_STEP: k}

@@ -352,7 +352,8 @@ def test_past_goal_hold_targets_a_box_past_the_goal_where_it_starts(plan):
   np.testing.assert_array_equal(np.asarray(offset), np.asarray(offset0))  # fixed at the start
 
 
-def test_past_goal_hold_is_guided_only_and_off_for_old_runs(plan):
+@pytest.mark.parametrize("switch, needs", [("past_goal_hold", ["g_past_goal=0.5"]), ("target_catch_up", [])])
+def test_a_guided_only_switch_is_refused_unguided_and_off_for_old_runs(plan, switch, needs):
   from boxstep_brax.env import BoxStepEnv
   from boxstep_brax.errors import BoxstepError
   from boxstep_brax.loss import UNGUIDED
@@ -360,12 +361,42 @@ def test_past_goal_hold_is_guided_only_and_off_for_old_runs(plan):
   from train.config import TrainConfig
   from train.trainer import make_env
 
-  with pytest.raises(BoxstepError, match="past_goal_hold needs guided mode"):
-    PlanRewardWrapper(BoxStepEnv(T, solver_iterations=1), plan, UNGUIDED, guided=False, past_goal_hold=True)
-  guided = TrainConfig.create(overrides=["past_goal_hold=true", "g_past_goal=0.5", "solver_iterations=1"])
-  unguided = TrainConfig.create(overrides=["mode=unguided", "past_goal_hold=true", "solver_iterations=1"])
+  with pytest.raises(BoxstepError, match=f"{switch} needs guided mode"):
+    PlanRewardWrapper(BoxStepEnv(T, solver_iterations=1), plan, UNGUIDED, guided=False, **{switch: True})
+  guided = TrainConfig.create(overrides=[f"{switch}=true", *needs, "solver_iterations=1"])
+  unguided = TrainConfig.create(overrides=["mode=unguided", f"{switch}=true", "solver_iterations=1"])
   with jax.enable_x64(True):
-    assert make_env(plan, guided).past_goal_hold and not make_env(plan, unguided).past_goal_hold
-  assert "past_goal_hold" not in unguided.epoch_settings()
-  old = TrainConfig.saved({k: v for k, v in guided.model_dump().items() if k != "past_goal_hold"})
-  assert old.past_goal_hold is False
+    assert getattr(make_env(plan, guided), switch) and not getattr(make_env(plan, unguided), switch)
+  assert switch not in unguided.epoch_settings()
+  old = TrainConfig.saved({k: v for k, v in guided.model_dump().items() if k != switch})
+  assert getattr(old, switch) is False
+
+
+
+def test_target_catch_up_moves_the_target_to_a_box_ahead_of_the_clock_and_not_behind_it(plan):
+  from boxstep_brax.env import BoxStepEnv
+  from boxstep_brax.loss import GUIDED
+  from boxstep_brax.reward import EPISODE_STEP, PLAN_INDEX, PlanRewardWrapper
+
+  caught = PlanRewardWrapper(BoxStepEnv(T, solver_iterations=1), plan, GUIDED, target_catch_up=True)
+  plain = PlanRewardWrapper(BoxStepEnv(T, solver_iterations=1), plan, GUIDED)
+  table = np.asarray(caught.plan_configs)
+
+  def next_index(wrapper, index, box):
+    x = np.concatenate([box, table[index, 3:6], np.zeros(6)])
+    with jax.enable_x64(True):
+      info = {PLAN_INDEX: np.int32(index), EPISODE_STEP: np.int32(0)}
+      return int(jax.jit(wrapper.next_info)(info, x)[PLAN_INDEX])
+
+  # On the floor, where the plan pushes the box along x: a box 60 rows ahead, and one 20 rows behind.
+  i = 60
+  assert np.all(np.diff(table[i - 20:i + 61, 0]) >= 0) and table[i + 60, 0] > table[i + 1, 0] + 0.05
+  ahead, behind = table[i + 60, 0:3], table[i - 20, 0:3]
+  first_like_ahead = int(np.flatnonzero(np.all(np.isclose(table[:, 0:3], ahead), axis=1))[0])
+  assert first_like_ahead > i + 1
+  assert next_index(caught, i, ahead) == first_like_ahead  # where the box is, not where the clock is
+  assert next_index(caught, i, behind) == i + 1            # behind: the clock's target, as without catch-up
+  assert next_index(caught, i, table[i + 1, 0:3]) == i + 1
+  assert next_index(plain, i, ahead) == i + 1              # the paper's reading: the clock alone
+  last = len(table) - 1
+  assert next_index(caught, last, ahead) == last           # clamped at the plan's end

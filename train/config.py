@@ -26,7 +26,7 @@ RUN_ONLY_FIELDS = frozenset({"epochs", "checkpoint_every", "keep_checkpoints", "
 # Settings only the guided loss reads: unguided, the trainer leaves them at the env's defaults (`make_env`) and
 # trainers that differ only in them share compiled functions (`epoch_settings`).
 GUIDED_ONLY_FIELDS = frozenset({"guided_w_og", "relocation_transit_speed", "episode_transits", "relocation_gate",
-                                "transit_finger_weight", "past_goal_hold"})
+                                "transit_finger_weight", "past_goal_hold", "target_catch_up"})
 
 
 # Settings of the imitation start (train/imitation.py): they decide the parameters epoch 0 starts from, not what
@@ -44,7 +44,7 @@ SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0, "episode_
                                       "episode_grad_clip": 0.0, "remat_steps": False,
                                       "transit_finger_weight": 1.0, "g2_overhang": False,
                                       "goal_band": 0.0, "g_past_goal": 0.0,
-                                      "past_goal_hold": False, "imitation_iterations": 0,
+                                      "past_goal_hold": False, "target_catch_up": False, "imitation_iterations": 0,
                                       "imitation_stop_error": None, "batch_draw_device": "training"}
 
 
@@ -96,6 +96,12 @@ class TrainConfig(pydantic.BaseModel):
   # from the goal against 0.21 and 0.25 m with the goal as target; that loss's gradient (push less) was doing the
   # stopping (results/cpu-2026-12-16-past-goal-hold).
   past_goal_hold: bool = False
+  # Guided: the plan index moves on to where the box is along the plan when the box runs ahead of the clock
+  # (reward.PlanRewardWrapper, `target_catch_up`); off (the paper's reading), the target advances one plan state a
+  # control step and a box ahead of it is charged for the lead. Why: on the floor batches the guided loss scores
+  # the imitation start, which solves the task, 6-10x worse than the guided column's best checkpoints, almost all
+  # of it for running ahead of the plan (results/gpu-h100-2026-12-22-paper-partial).
+  target_catch_up: bool = False
   learning_rate: float = pydantic.Field(1e-3, gt=0.0)
   lr_schedule: Literal["constant", "cosine"] = "constant"
   # > 0: the learning rate ramps linearly from 0 over this many epochs first (then the schedule above,

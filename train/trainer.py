@@ -71,7 +71,7 @@ def make_env(plan: Plan, config: TrainConfig) -> PlanRewardWrapper:
   # wrapper's defaults, which are the paper's.
   guided_only = dict(transit_speed=config.relocation_transit_speed, episode_transits=config.episode_transits,
                      relocation_gate=config.relocation_gate, transit_finger_weight=config.transit_finger_weight,
-                     past_goal_hold=config.past_goal_hold) if guided else {}
+                     past_goal_hold=config.past_goal_hold, target_catch_up=config.target_catch_up) if guided else {}
   return PlanRewardWrapper(env, plan, loss_weights(config), guided=guided, **guided_only)
 
 
