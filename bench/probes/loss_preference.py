@@ -1,9 +1,10 @@
 """Probe: does the guided training loss prefer the policy that relocates, or the one that stays on top?
 
-  python bench/probes/loss_preference.py RUN_A CKPT_A RUN_B CKPT_B [BATCH] [DAGGER_BATCHES]
+  [A_OVERRIDES="key=value ..."] python bench/probes/loss_preference.py RUN_A CKPT_A RUN_B CKPT_B [BATCH] [DAGGER_BATCHES]
 
 Both runs must share the plan. Both policies are scored by A's training settings (env, targets and loss),
-whatever B was trained with. The training loss of an epoch is the mean N-step loss over a batch drawn by
+whatever B was trained with; A_OVERRIDES changes those settings first (e.g. `target_catch_up=true`: would that
+loss prefer B?), and the printout says so. The training loss of an epoch is the mean N-step loss over a batch drawn by
 Algorithm 2 from the current policy: with probability ε a DAgger batch of that policy's states, else G1 or G2
 samples. So this probe draws, with A as the current policy, BATCH G1 samples, BATCH G2 samples and
 DAGGER_BATCHES DAgger batches of A (and of B), and prints the mean loss (and each eq. (1) term) of A and of B on
@@ -11,6 +12,7 @@ each set. Where B's loss is lower on A's own training distribution, the objectiv
 B (B need not be within a descent step of A: a lower loss says where descent could lead, not that it does).
 Episodes with a non-finite loss are left out of both means (as the trainer does), and counted.
 """
+import os
 import sys
 
 import jax
@@ -20,6 +22,7 @@ import numpy as np
 jax.config.update("jax_enable_x64", True)
 from boxstep_brax.sampler import sample_states  # noqa: E402
 from train.checkpoints import load_policy  # noqa: E402
+from train.config import TrainConfig  # noqa: E402
 from train.reset import dagger_batch  # noqa: E402
 from train.trainer import Trainer, plan_fingerprint  # noqa: E402
 
@@ -27,6 +30,10 @@ run_a, ck_a, run_b, ck_b = sys.argv[1:5]
 batch = int(sys.argv[5]) if len(sys.argv) > 5 else 128
 dagger_batches = int(sys.argv[6]) if len(sys.argv) > 6 else 8
 pa, na, cfg_a, plan_a, ep_a = load_policy(run_a, ck_a)
+overrides = os.environ.get("A_OVERRIDES", "").split()
+if overrides:
+  cfg_a = TrainConfig.create(overrides=overrides, **cfg_a.model_dump())
+  print(f"A's settings with {' '.join(overrides)}: both policies are scored by that loss, not the one A trained with")
 pb, nb, cfg_b, plan_b, ep_b = load_policy(run_b, ck_b)
 if plan_fingerprint(plan_a) != plan_fingerprint(plan_b):
   sys.exit("the two runs have different plans: A's loss has other targets than the one B was trained for")
