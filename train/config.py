@@ -100,7 +100,10 @@ class TrainConfig(pydantic.BaseModel):
   # (reward.PlanRewardWrapper, `target_catch_up`); off (the paper's reading), the target advances one plan state a
   # control step and a box ahead of it is charged for the lead. Why: on the floor batches the guided loss scores
   # the imitation start, which solves the task, 6-10x worse than the guided column's best checkpoints, almost all
-  # of it for running ahead of the plan (results/gpu-h100-2026-12-22-paper-partial).
+  # of it for running ahead of the plan (results/gpu-h100-2026-12-22-paper-partial). Off by default: with it the
+  # loss prefers the imitation start, but from random weights (CPU, quick settings, 2 seeds) every box still ended
+  # at the riser, and from the imitation start at lr 1e-4 the boxes still left the goal, the box-velocity term
+  # now preferring a slower box (results/cpu-2026-12-22-target-catch-up).
   target_catch_up: bool = False
   learning_rate: float = pydantic.Field(1e-3, gt=0.0)
   lr_schedule: Literal["constant", "cosine"] = "constant"
