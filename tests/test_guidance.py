@@ -372,7 +372,6 @@ def test_a_guided_only_switch_is_refused_unguided_and_off_for_old_runs(plan, swi
   assert getattr(old, switch) is False
 
 
-
 def test_target_catch_up_moves_the_target_to_a_box_ahead_of_the_clock_and_not_behind_it(plan):
   from boxstep_brax.env import BoxStepEnv
   from boxstep_brax.loss import GUIDED
