@@ -431,6 +431,20 @@ def test_resume_compares_only_what_an_epoch_computes_from(plan, tmp_path):
   assert "guided_w_og" not in unguided.epoch_settings() and "time_budget_s" not in guided.epoch_settings()
 
 
+def test_the_guided_box_velocity_weight_is_settable_guided_only():
+  from boxstep_brax.loss import GUIDED, UNGUIDED
+  from train.trainer import loss_weights
+
+  slower = TrainConfig.create(overrides=["guided_w_ov=0.01"])
+  assert loss_weights(slower) == GUIDED.replace(w_ov=0.01)
+  assert loss_weights(TrainConfig.create()) == GUIDED  # the paper's 1/8 by default
+  assert loss_weights(slower.model_copy(update={"mode": "unguided"})) == UNGUIDED
+  assert "guided_w_ov" in slower.epoch_settings()
+  assert "guided_w_ov" not in slower.model_copy(update={"mode": "unguided"}).epoch_settings()
+  old = TrainConfig.saved({k: v for k, v in slower.model_dump().items() if k != "guided_w_ov"})
+  assert old.guided_w_ov == GUIDED.w_ov
+
+
 def test_a_run_saved_before_a_setting_existed_reads_as_it_was_trained(plan, tmp_path):
   guided = TrainConfig(mode="guided", batch_size=4, horizon=4, relocation_transit_speed=0.5)
   checkpoints.RunDirectory(tmp_path / "g", guided, plan)

@@ -25,8 +25,8 @@ RUN_ONLY_FIELDS = frozenset({"epochs", "checkpoint_every", "keep_checkpoints", "
 
 # Settings only the guided loss reads: unguided, the trainer leaves them at the env's defaults (`make_env`) and
 # trainers that differ only in them share compiled functions (`epoch_settings`).
-GUIDED_ONLY_FIELDS = frozenset({"guided_w_og", "relocation_transit_speed", "episode_transits", "relocation_gate",
-                                "transit_finger_weight", "past_goal_hold", "target_catch_up"})
+GUIDED_ONLY_FIELDS = frozenset({"guided_w_og", "guided_w_ov", "relocation_transit_speed", "episode_transits",
+                                "relocation_gate", "transit_finger_weight", "past_goal_hold", "target_catch_up"})
 
 
 # Settings of the imitation start (train/imitation.py): they decide the parameters epoch 0 starts from, not what
@@ -44,7 +44,8 @@ SAVED_BEFORE_ADDED: dict[str, Any] = {"relocation_transit_speed": 0.0, "episode_
                                       "episode_grad_clip": 0.0, "remat_steps": False,
                                       "transit_finger_weight": 1.0, "g2_overhang": False,
                                       "goal_band": 0.0, "g_past_goal": 0.0,
-                                      "past_goal_hold": False, "target_catch_up": False, "imitation_iterations": 0,
+                                      "past_goal_hold": False, "target_catch_up": False, "guided_w_ov": 0.125,
+                                      "imitation_iterations": 0,
                                       "imitation_stop_error": None, "batch_draw_device": "training"}
 
 
@@ -128,6 +129,10 @@ class TrainConfig(pydantic.BaseModel):
   normalize_observations: bool = False
   # Eq. (1): the guided preset's goal weight (the paper lists none: 0; see loss.GUIDED_W_OG).
   guided_w_og: float = pydantic.Field(0.0, ge=0.0)
+  # Eq. (1): the guided preset's box-velocity weight (the paper's 1/8). A lever to try, not a fix: from the
+  # imitation start, what guided APG still lowered while its boxes left the goal was this term, which prefers a
+  # slower box (results/cpu-2026-12-22-target-catch-up).
+  guided_w_ov: float = pydantic.Field(0.125, ge=0.0, allow_inf_nan=False)
   # Guided targets: > 0, the finger target travels round the box at this speed (m/s) at each plan relocation
   # while the box target holds (boxstep_brax/guidance.py); 0 (the paper's reading) tracks the plan's instant
   # jump as it stands (0.5 m/s takes the 0.8 m round the box's top in 1.6 s). Off by default: in the runs that tried 0.5 (results/cpu-2026-12-15, "A plan with one
