@@ -129,9 +129,9 @@ class TrainConfig(pydantic.BaseModel):
   normalize_observations: bool = False
   # Eq. (1): the guided preset's goal weight (the paper lists none: 0; see loss.GUIDED_W_OG).
   guided_w_og: float = pydantic.Field(0.0, ge=0.0)
-  # Eq. (1): the guided preset's box-velocity weight (the paper's 1/8). A lever to try, not a fix: from the
-  # imitation start, what guided APG still lowered while its boxes left the goal was this term, which prefers a
-  # slower box (results/cpu-2026-12-22-target-catch-up).
+  # Eq. (1): the guided preset's box-velocity weight (the paper's 1/8; the test holds it to loss.GUIDED). With
+  # target_catch_up, 0 kept the imitation start's boxes at the goal where 1/8 walked them off; from random weights
+  # it did not solve the task (results/cpu-2026-12-25-box-velocity-weight).
   guided_w_ov: float = pydantic.Field(0.125, ge=0.0, allow_inf_nan=False)
   # Guided targets: > 0, the finger target travels round the box at this speed (m/s) at each plan relocation
   # while the box target holds (boxstep_brax/guidance.py); 0 (the paper's reading) tracks the plan's instant

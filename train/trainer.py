@@ -67,8 +67,8 @@ def loss_weights(config: TrainConfig):
 def make_env(plan: Plan, config: TrainConfig) -> PlanRewardWrapper:
   env = BoxStepEnv(plan.task, solver_iterations=config.solver_iterations, float64=config.float64)
   guided = config.mode == "guided"
-  # The guided-only settings (config.GUIDED_ONLY_FIELDS; guided_w_og and guided_w_ov go in through loss_weights): unguided, the
-  # wrapper's defaults, which are the paper's.
+  # The guided-only settings (config.GUIDED_ONLY_FIELDS; guided_w_og and guided_w_ov go in through loss_weights):
+  # unguided, the wrapper's defaults, which are the paper's.
   guided_only = dict(transit_speed=config.relocation_transit_speed, episode_transits=config.episode_transits,
                      relocation_gate=config.relocation_gate, transit_finger_weight=config.transit_finger_weight,
                      past_goal_hold=config.past_goal_hold, target_catch_up=config.target_catch_up) if guided else {}
