@@ -28,20 +28,31 @@ def _pyplot():
 
 
 def _zoom(ax, task: TaskSpec, poses: np.ndarray) -> None:
-  """Keep the task's workspace, but never hide a box that ended outside it (a legend names every box drawn)."""
+  """Keep the task's workspace, widened to the boxes that ended outside it, but by at most half its span a side:
+  one box pushed metres away would squeeze the step to a sliver. A box beyond that is not hidden: an arrow at the
+  edge it left by counts it and gives the farthest x (a legend names every box drawn)."""
   x0, x1, _ = task.workspace
+  reach = 0.5 * (x1 - x0)
   finite = poses[np.all(np.isfinite(poses), axis=1)] if len(poses) else poses
-  if len(finite):
-    x0 = min(x0, finite[:, 0].min() - 2 * task.box_half)
-    x1 = max(x1, finite[:, 0].max() + 2 * task.box_half)
+  xs = finite[:, 0] if len(finite) else np.zeros(0)
+  margin = 2 * task.box_half
+  lo, hi = x0 - reach, x1 + reach
+  near = xs[(xs >= lo) & (xs <= hi)]
+  if len(near):
+    x0, x1 = min(x0, near.min() - margin), max(x1, near.max() + margin)
   ax.set_xlim(x0, x1)
+  for beyond, edge, far, arrow in ((xs[xs < lo], 0.0, np.min, "←"), (xs[xs > hi], 1.0, np.max, "→")):
+    if len(beyond):
+      text = f"{arrow} {len(beyond)} box{'es' if len(beyond) > 1 else ''} out of view, farthest at x = {far(beyond):.1f} m"
+      ax.annotate(text, xy=(edge, 0.5), xycoords="axes fraction", ha="left" if edge == 0.0 else "right",
+                  va="center", fontsize=8, bbox=dict(boxstyle="round", fc="white", ec="0.5"))
 
 
 def figure2(path: str | Path, task: TaskSpec, guided: np.ndarray, unguided: np.ndarray,
             tracking: np.ndarray | None = None, tracking_no_relocation: np.ndarray | None = None,
             imitation: np.ndarray | None = None) -> Path:
   """Final box poses (x, z, θ) of guided (orange) and unguided (blue) episodes over the step; the tracking
-  baseline with relocation in cyan (without relocation: cyan outline); guided from the imitation start in
+  baseline's box as a cyan outline (solid with relocation, dotted without); guided from the imitation start in
   purple, where given."""
   from matplotlib.lines import Line2D
   from matplotlib.patches import Patch
@@ -63,14 +74,19 @@ def figure2(path: str | Path, task: TaskSpec, guided: np.ndarray, unguided: np.n
     handles.append(Patch(color=IMITATION, alpha=0.6, label=f"guided, imitation start ({len(imitation)} episodes)"))
     shown.append(imitation[:, :3])
   if tracking is not None:
-    draw_task(ax, task, [tracking], box_color=TRACKING, alpha=0.8, start_goal=False)
-    handles.append(Patch(color=TRACKING, label="CMGMP tracking, EE relocation"))
+    # An outline, not a fill: the boxes that ended at the goal too (the imitation column's) show inside it.
+    o = square_outline(tracking, task.box_half)
+    ax.plot(o[:, 0], o[:, 1], color=TRACKING, lw=2.5, zorder=4)
+    handles.append(Line2D([], [], color=TRACKING, lw=2.5, label="CMGMP tracking, EE relocation"))
     shown.append(np.atleast_2d(tracking)[:, :3])
   if tracking_no_relocation is not None:
     o = square_outline(tracking_no_relocation, task.box_half)
-    ax.plot(o[:, 0], o[:, 1], color=TRACKING, lw=2)
-    handles.append(Line2D([], [], color=TRACKING, lw=2, label="CMGMP tracking, no relocation"))
+    ax.plot(o[:, 0], o[:, 1], color=TRACKING, lw=2, ls=":", zorder=4)
+    handles.append(Line2D([], [], color=TRACKING, lw=2, ls=":", label="CMGMP tracking, no relocation"))
     shown.append(np.atleast_2d(tracking_no_relocation)[:, :3])
+  for pose, color in ((task.start_pose, "red"), (task.goal_pose, "green")):  # again, over the boxes
+    o = square_outline(pose, task.box_half)
+    ax.plot(o[:, 0], o[:, 1], color=color, lw=1.2, ls="--", zorder=5)
   _zoom(ax, task, np.concatenate(shown))
   ax.legend(handles=handles, loc="upper left", fontsize=8, ncol=2)
   ax.set_title("Fig. 2: final box positions")
