@@ -5,8 +5,9 @@
 # one per column), and packs the whole results directory for the next call; the call that finishes the last run
 # evaluates every run and writes Table 3 and the figures.
 # Here, first: bash bench/device_wheels.sh (mujoco and our extra dependencies at the venv's versions), and the last
-# call's paper_gpu.tgz in .gpu_carry/ when the machine is a fresh one (the one committed under results/, e.g.
-#   mkdir -p .gpu_carry && cp results/gpu-h100-2026-12-22-paper-partial/paper_gpu.tgz .gpu_carry/
+# call's paper_gpu.tgz in .gpu_carry/ when the machine is a fresh one (one committed under results/, e.g. the
+# finished run's, from which a call only evaluates and draws again:
+#   mkdir -p .gpu_carry && cp results/gpu-h100-2026-12-25-paper/paper_gpu.tgz .gpu_carry/
 # then move results/ out of the tree for the call: the working tree travels, up to 64 MiB). Then a device call,
 # carrying .whl and .gpu_carry, with its timeout ~70 s over TIMEOUT_S (the wheels' install before, the packing after):
 #   [SCALE=paper] [SEEDS=3] [JOBS=2] bash bench/gpu_reproduce.sh [STOP_AFTER_S] [TIMEOUT_S]
