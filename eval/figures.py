@@ -43,7 +43,8 @@ def _zoom(ax, task: TaskSpec, poses: np.ndarray) -> None:
   ax.set_xlim(x0, x1)
   for beyond, edge, far, arrow in ((xs[xs < lo], 0.0, np.min, "←"), (xs[xs > hi], 1.0, np.max, "→")):
     if len(beyond):
-      text = f"{arrow} {len(beyond)} box{'es' if len(beyond) > 1 else ''} out of view, farthest at x = {far(beyond):.1f} m"
+      boxes = f"{len(beyond)} box{'es' if len(beyond) > 1 else ''}"
+      text = f"{arrow} {boxes} out of view, farthest at x = {far(beyond):.1f} m"
       ax.annotate(text, xy=(edge, 0.5), xycoords="axes fraction", ha="left" if edge == 0.0 else "right",
                   va="center", fontsize=8, bbox=dict(boxstyle="round", fc="white", ec="0.5"))
 
@@ -60,7 +61,8 @@ def figure2(path: str | Path, task: TaskSpec, guided: np.ndarray, unguided: np.n
   plt = _pyplot()
   fig, ax = plt.subplots(figsize=(10, 3.4))
   guided, unguided = np.atleast_2d(guided), np.atleast_2d(unguided)
-  draw_task(ax, task, [p for p in unguided if np.all(np.isfinite(p))], box_color=UNGUIDED, alpha=0.35)
+  draw_task(ax, task, [p for p in unguided if np.all(np.isfinite(p))], box_color=UNGUIDED, alpha=0.35,
+            start_goal=False)
   draw_task(ax, task, [p for p in guided if np.all(np.isfinite(p))], box_color=GUIDED, alpha=0.35,
             start_goal=False)
   handles = [Line2D([], [], color="red", ls="--", label="start"), Line2D([], [], color="green", ls="--",
@@ -84,7 +86,7 @@ def figure2(path: str | Path, task: TaskSpec, guided: np.ndarray, unguided: np.n
     ax.plot(o[:, 0], o[:, 1], color=TRACKING, lw=2, ls=":", zorder=4)
     handles.append(Line2D([], [], color=TRACKING, lw=2, ls=":", label="CMGMP tracking, no relocation"))
     shown.append(np.atleast_2d(tracking_no_relocation)[:, :3])
-  for pose, color in ((task.start_pose, "red"), (task.goal_pose, "green")):  # again, over the boxes
+  for pose, color in ((task.start_pose, "red"), (task.goal_pose, "green")):  # last, over the boxes
     o = square_outline(pose, task.box_half)
     ax.plot(o[:, 0], o[:, 1], color=color, lw=1.2, ls="--", zorder=5)
   _zoom(ax, task, np.concatenate(shown))
