@@ -47,6 +47,13 @@ def square_outline(pose, half) -> np.ndarray:
   return np.stack([x + c * corners[:, 0] + s * corners[:, 1], z - s * corners[:, 0] + c * corners[:, 1]], 1)
 
 
+def draw_start_goal(ax, task: TaskSpec, zorder: float | None = None) -> None:
+  """The start (red) and goal (green) wireframes; a zorder over the boxes' keeps them visible under many boxes."""
+  for pose, color in ((task.start_pose, "red"), (task.goal_pose, "green")):
+    o = square_outline(pose, task.box_half)
+    ax.plot(o[:, 0], o[:, 1], color=color, lw=1.2, ls="--", zorder=zorder)
+
+
 def draw_task(ax, task: TaskSpec, box_poses: Sequence = (), fingers: Sequence = (), box_color="C1",
               alpha: float = 1.0, start_goal: bool = True):
   """Draws floor, step, start and goal wireframes, and boxes/fingers, on a matplotlib axis."""
@@ -56,9 +63,7 @@ def draw_task(ax, task: TaskSpec, box_poses: Sequence = (), fingers: Sequence = 
   ax.plot([x0, x1], [0, 0], color="0.3", lw=1)
   ax.add_patch(patches.Rectangle((task.step_x, 0), task.step_length, task.step_height, color="0.6"))
   if start_goal:
-    for pose, color in ((task.start_pose, "red"), (task.goal_pose, "green")):
-      o = square_outline(pose, task.box_half)
-      ax.plot(o[:, 0], o[:, 1], color=color, lw=1.2, ls="--")
+    draw_start_goal(ax, task)
   for pose in box_poses:
     o = square_outline(pose, task.box_half)
     ax.fill(o[:, 0], o[:, 1], color=box_color, alpha=alpha, lw=0)

@@ -11,7 +11,7 @@ from typing import Sequence
 
 import numpy as np
 
-from boxstep_brax.render import RenderUnavailable, draw_task, render_frames, square_outline
+from boxstep_brax.render import RenderUnavailable, draw_start_goal, draw_task, render_frames, square_outline
 from boxstep_brax.task import TaskSpec
 
 GUIDED, UNGUIDED, TRACKING = "tab:orange", "tab:blue", "cyan"
@@ -32,21 +32,20 @@ def _zoom(ax, task: TaskSpec, poses: np.ndarray) -> None:
   one box pushed metres away would squeeze the step to a sliver. A box beyond that is not hidden: an arrow at the
   edge it left by counts it and gives the farthest x (a legend names every box drawn)."""
   x0, x1, _ = task.workspace
-  reach = 0.5 * (x1 - x0)
-  finite = poses[np.all(np.isfinite(poses), axis=1)] if len(poses) else poses
-  xs = finite[:, 0] if len(finite) else np.zeros(0)
-  margin = 2 * task.box_half
-  lo, hi = x0 - reach, x1 + reach
+  xs = np.asarray(poses).reshape(-1, 3)
+  xs = xs[np.all(np.isfinite(xs), axis=1), 0]
+  lo, hi = x0 - 0.5 * (x1 - x0), x1 + 0.5 * (x1 - x0)
   near = xs[(xs >= lo) & (xs <= hi)]
   if len(near):
-    x0, x1 = min(x0, near.min() - margin), max(x1, near.max() + margin)
+    x0, x1 = min(x0, near.min() - 2 * task.box_half), max(x1, near.max() + 2 * task.box_half)
   ax.set_xlim(x0, x1)
-  for beyond, edge, far, arrow in ((xs[xs < lo], 0.0, np.min, "←"), (xs[xs > hi], 1.0, np.max, "→")):
+  sides = ((xs[xs < lo], np.min, "←", 0.0, "left"), (xs[xs > hi], np.max, "→", 1.0, "right"))
+  for beyond, far, arrow, edge, ha in sides:
     if len(beyond):
       boxes = f"{len(beyond)} box{'es' if len(beyond) > 1 else ''}"
-      text = f"{arrow} {boxes} out of view, farthest at x = {far(beyond):.1f} m"
-      ax.annotate(text, xy=(edge, 0.5), xycoords="axes fraction", ha="left" if edge == 0.0 else "right",
-                  va="center", fontsize=8, bbox=dict(boxstyle="round", fc="white", ec="0.5"))
+      ax.annotate(f"{arrow} {boxes} out of view, farthest at x = {far(beyond):.1f} m", xy=(edge, 0.5),
+                  xycoords="axes fraction", ha=ha, va="center", fontsize=8,
+                  bbox=dict(boxstyle="round", fc="white", ec="0.5"))
 
 
 def figure2(path: str | Path, task: TaskSpec, guided: np.ndarray, unguided: np.ndarray,
@@ -75,20 +74,15 @@ def figure2(path: str | Path, task: TaskSpec, guided: np.ndarray, unguided: np.n
               start_goal=False)
     handles.append(Patch(color=IMITATION, alpha=0.6, label=f"guided, imitation start ({len(imitation)} episodes)"))
     shown.append(imitation[:, :3])
-  if tracking is not None:
-    # An outline, not a fill: the boxes that ended at the goal too (the imitation column's) show inside it.
-    o = square_outline(tracking, task.box_half)
-    ax.plot(o[:, 0], o[:, 1], color=TRACKING, lw=2.5, zorder=4)
-    handles.append(Line2D([], [], color=TRACKING, lw=2.5, label="CMGMP tracking, EE relocation"))
-    shown.append(np.atleast_2d(tracking)[:, :3])
-  if tracking_no_relocation is not None:
-    o = square_outline(tracking_no_relocation, task.box_half)
-    ax.plot(o[:, 0], o[:, 1], color=TRACKING, lw=2, ls=":", zorder=4)
-    handles.append(Line2D([], [], color=TRACKING, lw=2, ls=":", label="CMGMP tracking, no relocation"))
-    shown.append(np.atleast_2d(tracking_no_relocation)[:, :3])
-  for pose, color in ((task.start_pose, "red"), (task.goal_pose, "green")):  # last, over the boxes
-    o = square_outline(pose, task.box_half)
-    ax.plot(o[:, 0], o[:, 1], color=color, lw=1.2, ls="--", zorder=5)
+  # Outlines, not fills: the boxes that ended where a baseline's did (the imitation column's at the goal) show.
+  baselines = ((tracking, dict(lw=2.5), "EE relocation"), (tracking_no_relocation, dict(lw=2, ls=":"), "no relocation"))
+  for pose, line, label in baselines:
+    if pose is not None:
+      o = square_outline(pose, task.box_half)
+      ax.plot(o[:, 0], o[:, 1], color=TRACKING, zorder=4, **line)
+      handles.append(Line2D([], [], color=TRACKING, label=f"CMGMP tracking, {label}", **line))
+      shown.append(np.atleast_2d(pose)[:, :3])
+  draw_start_goal(ax, task, zorder=5)
   _zoom(ax, task, np.concatenate(shown))
   ax.legend(handles=handles, loc="upper left", fontsize=8, ncol=2)
   ax.set_title("Fig. 2: final box positions")
